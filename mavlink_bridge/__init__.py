@@ -1,0 +1,1 @@
+"""Everything that speaks MAVLink (through one pymavlink wrapper)."""

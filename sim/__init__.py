@@ -1,0 +1,1 @@
+"""Vehicle simulators: the Python quadrotor, JSBSim F-16, and the lockstep simulator server."""

@@ -1,0 +1,1 @@
+"""The thesis case studies as runnable examples (each exposes ``report_rows()``)."""

@@ -1,0 +1,25 @@
+"""Errors raised by the control core. Each message names what was wrong and what to do."""
+
+
+class UAutopilotError(Exception):
+    """Base class of every error the control core raises on purpose."""
+
+
+class InvalidInputError(UAutopilotError, ValueError):
+    """An argument has the wrong shape, or holds NaN or Inf, or is out of its allowed range."""
+
+
+class InversionError(UAutopilotError, ArithmeticError):
+    """The U-model equation cannot be solved for the input at this state.
+
+    Raised, for example, when lambda1 is zero (thesis ch. 4 case II at x1 = +/- pi/4) or the
+    lambda1 matrix of a MIMO plant is singular. ``reason`` is a short machine-readable tag.
+    """
+
+    def __init__(self, message: str, reason: str):
+        super().__init__(message)
+        self.reason = reason
+
+
+class DesignError(UAutopilotError, ValueError):
+    """A linear design step (Diophantine, LQR, pole placement) has no valid solution."""
