@@ -1,0 +1,7 @@
+"""``python -m uautopilot`` runs the command line."""
+
+import sys
+
+from uautopilot.cli import main
+
+sys.exit(main())
