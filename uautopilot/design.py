@@ -222,8 +222,9 @@ def place(G, H, poles, *, dt: float) -> LinearDesign:
 
     Raises
     ------
-    InvalidInputError : wrong number of poles, NaN, unpaired complex poles, |pole| >= 1 is
-        allowed (the caller may want it) but NaN is not.
+    InvalidInputError : wrong number of poles, NaN/Inf, or complex poles without their
+        conjugates. (Poles with |pole| >= 1 are accepted: an unstable target is the caller's
+        choice; check ``spectral_radius``.)
     DesignError : (G, H) has an uncontrollable mode (that eigenvalue cannot be moved), or the
         placement could not be achieved to 1e-6.
     """
