@@ -52,6 +52,10 @@ _EPS = float(np.finfo(float).eps)
 # |p'(u)| below this times sum_j j |c_j| |u|^(j-1) counts as a zero derivative (a critical
 # point): the Newton step would be pure rounding noise, or a division by zero.
 _FLAT = 1e-14
+# Closed forms only where every |c_j / c_d| < this (the cubic formula cubes these ratios).
+_FORMULA_LIMIT = 1e90
+# Newton iterations that polish a root given by a formula or an eigenvalue.
+_POLISH_ITER = 12
 
 
 class RootCase(enum.IntEnum):
@@ -323,8 +327,9 @@ def _closed_form_roots(c: np.ndarray, deg: np.ndarray) -> np.ndarray:
     """Real roots of polynomials of degree <= 3 (per row), (N, 3) NaN-padded."""
     out = np.full((c.shape[0], 3), np.nan)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        m = deg == 1
-        out[m, 0] = -c[m, 0] / c[m, 1]  # thesis eq. (2.9)
+        if c.shape[1] > 1:
+            m = deg == 1
+            out[m, 0] = -c[m, 0] / c[m, 1]  # thesis eq. (2.9)
         if c.shape[1] > 2:
             m = deg == 2
             out[m, :2] = _quadratic(c[m, 2], c[m, 1], c[m, 0])
@@ -440,18 +445,29 @@ def solve_input(
 
     dc = c[:, 1:] * np.arange(1, m_eff + 1)  # p'(u), for the critical points
     ddeg = np.maximum(deg - 1, 0)
-    bound, dbound = _root_bound(c, deg), _root_bound(dc, ddeg) if m_eff > 1 else None
-    if closed:
-        starts = _closed_form_roots(c, deg)
-        crit = _closed_form_roots(dc, ddeg) if m_eff > 1 else None
-    else:
-        starts = np.concatenate([up[:, None], _companion_roots(c, deg)], axis=1)
-        crit = _companion_roots(dc, ddeg) if m_eff > 1 else None
-    roots, _ = _newton(c, starts, bound, tol, max_iter)
-    if crit is not None:
-        crit, _ = _newton(dc, crit, dbound, tol, max_iter)
-    else:
-        crit = np.full((c.shape[0], 1), np.nan)
+    bound = _root_bound(c, deg)
+    # The cubic formula cubes c_j / c_d: where that could overflow (a nearly vanishing leading
+    # coefficient) the plant goes the Newton way instead, whatever the method.
+    by_formula = closed & (bound < _FORMULA_LIMIT)
+    starts = np.full((c.shape[0], max(3, m_eff)), np.nan)
+    crit = np.full((c.shape[0], max(3, m_eff)), np.nan)
+    if by_formula.any():
+        rows = by_formula
+        starts[rows, :3] = _closed_form_roots(c[rows], deg[rows])
+        crit[rows, :3] = _closed_form_roots(dc[rows], ddeg[rows])
+    if not by_formula.all():
+        rows = ~by_formula
+        starts[rows, :m_eff] = _companion_roots(c[rows], deg[rows])
+        crit[rows, : max(m_eff - 1, 1)] = _companion_roots(dc[rows], ddeg[rows])
+    # Formula and eigenvalue roots are already close: a few Newton steps polish a real one, and
+    # one that does not settle quickly is the real part of a complex pair.
+    polish = min(max_iter, _POLISH_ITER)
+    roots, _ = _newton(c, starts, bound, tol, polish)
+    crit, _ = _newton(dc, crit, _root_bound(dc, ddeg), tol, polish)
+    if not by_formula.all():
+        # thesis eq. (2.8): Newton from the previous input, the full max_iter
+        from_prev, _ = _newton(c, np.where(by_formula, np.nan, up)[:, None], bound, tol, max_iter)
+        roots = np.concatenate([from_prev, roots], axis=1)
 
     # Roots: polished candidates, and critical points where p vanishes (double roots).
     cand = np.concatenate([roots, crit], axis=1)
@@ -480,7 +496,7 @@ def solve_input(
 
     case = np.where(
         found,
-        RootCase.CLOSED_FORM if closed else RootCase.NEWTON,
+        np.where(by_formula, RootCase.CLOSED_FORM, RootCase.NEWTON),
         np.where(is_root.any(axis=1), RootCase.OUT_OF_BOUNDS, RootCase.NO_REAL_ROOT),
     )
     u = np.where(found, u, u_fall)

@@ -312,3 +312,11 @@ def test_solution_is_immutable():
     assert isinstance(sol, RootSolution)
     with pytest.raises(ValueError):
         sol.u[0] = 5.0
+
+
+def test_vanishing_leading_coefficient_falls_back_to_newton():
+    # 1 + u - u^2 + 1e-200 u^3: the cubic formula would overflow; the roots near 0 are those
+    # of the quadratic, (1 -/+ sqrt(5)) / 2, the third is near 1e200
+    sol = solve_input([1.0, 1.0, -1.0, 1e-200], 0.0, 0.0)
+    assert int(sol.case) == RootCase.NEWTON
+    assert float(sol.u) == pytest.approx((1 - np.sqrt(5)) / 2, abs=1e-15)
