@@ -182,8 +182,8 @@ def lqr(G, H, Q, R, *, dt: float) -> LinearDesign:
     Raises
     ------
     InvalidInputError : wrong shapes, NaN/Inf, non-symmetric or indefinite weights.
-    DesignError : (G, H) not stabilisable, or (Q, G) not detectable so that the Riccati
-        solution does not stabilise the loop.
+    DesignError : reason "not_stabilisable" ((G, H) not stabilisable) or "not_detectable"
+        ((Q, G) not detectable, so that the Riccati solution does not stabilise the loop).
     """
     g, h = _model(G, H)
     n, p = h.shape
@@ -193,14 +193,16 @@ def lqr(G, H, Q, R, *, dt: float) -> LinearDesign:
         raise DesignError(
             f"lqr: (G, H) is not stabilisable: the mode(s) {_format_modes(bad)} of G have "
             "|eig| >= 1 and the input cannot move them; no feedback can stabilise this model "
-            "(add an actuator or check H)"
+            "(add an actuator or check H)",
+            reason="not_stabilisable",
         )
     try:
         K, S, _ = control.dlqr(g, h, q, r)
     except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
         raise DesignError(
             f"lqr: the discrete Riccati equation has no stabilising solution ({exc}); check "
-            "that every unstable or marginal mode of G is seen by Q (detectability)"
+            "that every unstable or marginal mode of G is seen by Q (detectability)",
+            reason="not_detectable",
         ) from exc
     K = np.asarray(K, dtype=float)
     a_d = g - h @ K
@@ -209,7 +211,8 @@ def lqr(G, H, Q, R, *, dt: float) -> LinearDesign:
         raise DesignError(
             f"lqr: the resulting closed loop is not asymptotically stable (max |eig| = {rho:.6g});"
             " a mode of G on or outside the unit circle is not penalised by Q (the pair (Q, G)"
-            " is not detectable): give that state a positive weight"
+            " is not detectable): give that state a positive weight",
+            reason="not_detectable",
         )
     return LinearDesign(A_d=a_d, B_d=h, dt=dt, method="lqr", K=K, G=g, H=h, S=np.asarray(S))
 
@@ -225,8 +228,9 @@ def place(G, H, poles, *, dt: float) -> LinearDesign:
     InvalidInputError : wrong number of poles, NaN/Inf, or complex poles without their
         conjugates. (Poles with |pole| >= 1 are accepted: an unstable target is the caller's
         choice; check ``spectral_radius``.)
-    DesignError : (G, H) has an uncontrollable mode (that eigenvalue cannot be moved), or the
-        placement could not be achieved to 1e-6.
+    DesignError : reason "uncontrollable" ((G, H) has a mode that cannot be moved) or
+        "placement_failed" (scipy refused, e.g. a pole repeated more than rank(H) times, or
+        the placement could not be achieved to 1e-6).
     """
     g, h = _model(G, H)
     n, _ = h.shape
@@ -241,12 +245,13 @@ def place(G, H, poles, *, dt: float) -> LinearDesign:
     if bad.size:
         raise DesignError(
             f"place: the mode(s) {_format_modes(bad)} of G are not controllable from H; "
-            "pole placement cannot move them (use lqr if they are stable, or add an actuator)"
+            "pole placement cannot move them (use lqr if they are stable, or add an actuator)",
+            reason="uncontrollable",
         )
     try:
         result = scipy.signal.place_poles(g, h, want)
     except (ValueError, np.linalg.LinAlgError) as exc:
-        raise DesignError(f"place: {exc}") from exc
+        raise DesignError(f"place: {exc}", reason="placement_failed") from exc
     K = np.asarray(result.gain_matrix, dtype=float)
     a_d = g - h @ K
     got = np.linalg.eigvals(a_d)
@@ -254,7 +259,8 @@ def place(G, H, poles, *, dt: float) -> LinearDesign:
     if not error <= 1e-6 * max(1.0, float(np.max(np.abs(want)))):
         raise DesignError(
             f"place: the achieved poles miss the requested ones by {error:.3g}; the problem "
-            "is ill-conditioned (nearly uncontrollable mode)"
+            "is ill-conditioned (nearly uncontrollable mode)",
+            reason="placement_failed",
         )
     return LinearDesign(A_d=a_d, B_d=h, dt=dt, method="place", K=K, G=g, H=h)
 
@@ -314,7 +320,8 @@ def reference_gain(design: LinearDesign, C) -> np.ndarray:
     N = (C (I - A_d)^-1 B_d)^-1 (square case). This is the "proper pre-gain" THESIS_NOTES
     ch. 6 asks for when the thesis form (4.14) is used with a set point.
 
-    Raises DesignError if A_d has an eigenvalue at 1 or the DC gain matrix is singular.
+    Raises DesignError (reason "no_dc_gain") if A_d has an eigenvalue at 1 or the DC gain
+    matrix is singular.
     """
     n = design.n_states
     c = finite_array(C, "C")
@@ -329,11 +336,15 @@ def reference_gain(design: LinearDesign, C) -> np.ndarray:
         )
     eye_minus = np.eye(n) - design.A_d
     if np.linalg.cond(eye_minus) > 1e12:
-        raise DesignError("reference_gain: A_d has an eigenvalue at 1 (integrator); no DC gain")
+        raise DesignError(
+            "reference_gain: A_d has an eigenvalue at 1 (integrator); no DC gain",
+            reason="no_dc_gain",
+        )
     dc = c @ np.linalg.solve(eye_minus, design.B_d)
     if np.linalg.cond(dc) > 1e12:
         raise DesignError(
             "reference_gain: the DC gain C (I - A_d)^-1 B_d is singular; these outputs "
-            "cannot all be held at arbitrary set points"
+            "cannot all be held at arbitrary set points",
+            reason="no_dc_gain",
         )
     return np.linalg.inv(dc)

@@ -22,4 +22,14 @@ class InversionError(UAutopilotError, ArithmeticError):
 
 
 class DesignError(UAutopilotError, ValueError):
-    """A linear design step (Diophantine, LQR, pole placement) has no valid solution."""
+    """A linear design step (Diophantine, LQR, pole placement) has no valid solution.
+
+    ``reason`` is a short machine-readable tag, as for InversionError: "not_stabilisable",
+    "not_detectable", "uncontrollable", "placement_failed", "no_dc_gain" (design.py);
+    "degree", "not_monic", "unstable_a_c", "unstable_r", "poles_not_conjugate", "r_missing"
+    (pole_placement.py). It defaults to the generic "design" for callers that give none.
+    """
+
+    def __init__(self, message: str, reason: str = "design"):
+        super().__init__(message)
+        self.reason = reason

@@ -39,14 +39,6 @@ _MONIC_TOL = 1e-12
 _CONJ_TOL = 1e-9
 
 
-class PolePlacementDesignError(DesignError):
-    """A DesignError with a machine-readable ``reason`` tag (like InversionError)."""
-
-    def __init__(self, message: str, reason: str):
-        super().__init__(message)
-        self.reason = reason
-
-
 def _readonly(arr: np.ndarray) -> np.ndarray:
     out = np.array(arr, dtype=float)
     out.setflags(write=False)
@@ -79,7 +71,7 @@ class PolePlacementDesign:
             object.__setattr__(self, name, _readonly(finite_array(getattr(self, name), name)))
         n = self.A_c.size - 1
         if n < 1 or self.R.shape != (n + 1,) or self.S.shape != (n,) or self.T.shape != (1,):
-            raise PolePlacementDesignError(
+            raise DesignError(
                 f"inconsistent design shapes: A_c {self.A_c.shape}, R {self.R.shape}, S "
                 f"{self.S.shape}, T {self.T.shape}; expected (n+1,), (n+1,), (n,), (1,) with "
                 "n >= 1. Build designs with diophantine()",
@@ -122,12 +114,12 @@ def a_c_from_poles(poles) -> np.ndarray:
     """
     p = np.asarray(poles, dtype=complex).ravel()
     if p.size == 0:
-        raise PolePlacementDesignError("poles: none given; give at least one pole", "degree")
+        raise DesignError("poles: none given; give at least one pole", "degree")
     if not np.all(np.isfinite(p)):
         raise InvalidInputError("poles: hold NaN or Inf; give finite pole locations")
     coef = np.poly(p)
     if np.max(np.abs(coef.imag)) > _CONJ_TOL * max(1.0, float(np.max(np.abs(coef.real)))):
-        raise PolePlacementDesignError(
+        raise DesignError(
             f"poles {p}: complex poles must come in conjugate pairs for a real polynomial",
             "poles_not_conjugate",
         )
@@ -154,7 +146,7 @@ def second_order_poles(wn: float, zeta: float, dt: float) -> np.ndarray:
 
 def _check_monic_stable(coef: np.ndarray, name: str) -> None:
     if abs(coef[0] - 1.0) > _MONIC_TOL:
-        raise PolePlacementDesignError(
+        raise DesignError(
             f"{name}: leading coefficient {coef[0]:.6g} given; the polynomial must be monic "
             "(leading coefficient 1, descending powers); divide by the leading coefficient",
             "not_monic",
@@ -162,7 +154,7 @@ def _check_monic_stable(coef: np.ndarray, name: str) -> None:
     roots = np.roots(coef)
     if roots.size and np.max(np.abs(roots)) >= 1.0:
         worst = roots[np.argmax(np.abs(roots))]
-        raise PolePlacementDesignError(
+        raise DesignError(
             f"{name}: root {worst:.6g} (|z| = {abs(worst):.6g}) is on or outside the unit "
             f"circle; {name} must be stable (all roots strictly inside |z| = 1)",
             f"unstable_{name.lower()}",
@@ -176,15 +168,15 @@ def diophantine(a_c, *, r=None, r_roots=None) -> PolePlacementDesign:
     Give R either as ``r`` (monic descending coefficients, degree n) or as ``r_roots`` (n
     roots, complex ones in conjugate pairs); R must be stable (thesis: so that the U(t)
     recursion converges). S = A_c - R without its (cancelled) leading term, degree < n.
-    Raises PolePlacementDesignError (a DesignError) with ``reason`` in "degree",
-    "not_monic", "unstable_a_c", "unstable_r", "poles_not_conjugate", "r_missing".
+    Raises DesignError with ``reason`` in "degree", "not_monic", "unstable_a_c",
+    "unstable_r", "poles_not_conjugate", "r_missing".
 
     Thesis: diophantine([1, -1.3205, 0.4966], r=[1, -0.9, 0.009]) gives
     S = [-0.4205, 0.4876], T = [0.1761] (eqs. 3.24-3.27).
     """
     ac = finite_array(a_c, "a_c")
     if ac.ndim != 1 or ac.size < 2:
-        raise PolePlacementDesignError(
+        raise DesignError(
             f"a_c: shape {ac.shape} given; descending coefficients of a polynomial of degree "
             ">= 1 expected, e.g. [1, -1.3205, 0.4966]",
             "degree",
@@ -194,13 +186,13 @@ def diophantine(a_c, *, r=None, r_roots=None) -> PolePlacementDesign:
     _check_monic_stable(ac, "A_c")
     n = ac.size - 1
     if (r is None) == (r_roots is None):
-        raise PolePlacementDesignError(
+        raise DesignError(
             "give exactly one of r (coefficients of R) or r_roots (roots of R)", "r_missing"
         )
     if r is not None:
         rc = finite_array(r, "r")
         if rc.ndim != 1 or rc.size != n + 1:
-            raise PolePlacementDesignError(
+            raise DesignError(
                 f"r: {rc.size if rc.ndim == 1 else rc.shape} coefficients given; R must have "
                 f"the degree of A_c ({n}), so {n + 1} descending coefficients",
                 "degree",
@@ -208,7 +200,7 @@ def diophantine(a_c, *, r=None, r_roots=None) -> PolePlacementDesign:
     else:
         roots = np.asarray(r_roots, dtype=complex).ravel()
         if roots.size != n:
-            raise PolePlacementDesignError(
+            raise DesignError(
                 f"r_roots: {roots.size} roots given; R must have the degree of A_c ({n})",
                 "degree",
             )

@@ -65,15 +65,17 @@ def test_lqr_mimo_solves_the_dare_and_fills_the_design():
 def test_lqr_unstabilisable_raises_design_error_naming_the_mode():
     G = np.diag([0.5, 2.0])
     H = np.array([[1.0], [0.0]])
-    with pytest.raises(DesignError, match=r"not stabilisable.*2"):
+    with pytest.raises(DesignError, match=r"not stabilisable.*2") as err:
         lqr(G, H, np.eye(2), 1.0, dt=0.1)
+    assert err.value.reason == "not_stabilisable"
     np.testing.assert_allclose(uncontrollable_modes(G, H, only_unstable=True), [2.0])
 
 
 def test_lqr_undetectable_marginal_mode_raises():
     # integrator with zero state weight: the Riccati "solution" K = 0 leaves the pole at 1
-    with pytest.raises(DesignError, match="detectable"):
+    with pytest.raises(DesignError, match="detectable") as err:
         lqr([[1.0]], [[1.0]], [[0.0]], 1.0, dt=1.0)
+    assert err.value.reason == "not_detectable"
 
 
 def test_lqr_validates_weights():
@@ -115,15 +117,17 @@ def test_place_puts_eigenvalues_where_asked_mimo():
 def test_place_rejects_uncontrollable_and_bad_poles():
     G = np.diag([0.5, 0.9])
     H = np.array([[1.0], [0.0]])
-    with pytest.raises(DesignError, match="not controllable"):
+    with pytest.raises(DesignError, match="not controllable") as err:
         place(G, H, [0.1, 0.2], dt=0.1)
+    assert err.value.reason == "uncontrollable"
     G2, H2 = zoh([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], 0.1)
     with pytest.raises(InvalidInputError, match="2 expected"):
         place(G2, H2, [0.1], dt=0.1)
     with pytest.raises(InvalidInputError, match="conjugate"):
         place(G2, H2, [0.1 + 0.2j, 0.3], dt=0.1)
-    with pytest.raises(DesignError, match="repeated"):
+    with pytest.raises(DesignError, match="repeated") as err:
         place(G2, H2, [0.5, 0.5], dt=0.1)
+    assert err.value.reason == "placement_failed"
 
 
 def test_companion_form_of_thesis_case_polynomial():
@@ -148,8 +152,11 @@ def test_from_gain_and_reference_gain():
     assert x_ss[0] == pytest.approx(0.7, rel=1e-12)
     with pytest.raises(InvalidInputError, match="K"):
         from_gain(G, H, np.ones((2, 2)), dt=T)
-    with pytest.raises(DesignError, match="eigenvalue at 1"):
+    with pytest.raises(DesignError, match="eigenvalue at 1") as err:
         reference_gain(LinearDesign(np.eye(2), np.ones((2, 1)), 0.1, "gain"), [1.0, 0.0])
+    assert err.value.reason == "no_dc_gain"
+    # a DesignError raised without a reason still carries the generic tag
+    assert DesignError("no reason given").reason == "design"
 
 
 def test_design_rejects_bad_dt():

@@ -207,5 +207,6 @@ def test_design_is_immutable_and_checked():
     d = diophantine(A_C, r=R)
     with pytest.raises(ValueError):
         d.S[0] = 1.0
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError) as err:
         PolePlacementDesign(R=[1.0, 0.1], S=[0.1, 0.2], T=[1.0], A_c=A_C)
+    assert err.value.reason == "degree"
