@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from uautopilot.cases import hammerstein_robust as hr
+from uautopilot.cases.hammerstein import THESIS_A_C, thesis_design
 from uautopilot.errors import InvalidInputError
 from uautopilot.robust import (
     box_vertices,
@@ -167,29 +168,29 @@ def test_vertex_count_is_two_to_the_number_of_varying_parameters():
 
 
 def test_design_solves_the_diophantine_equation():
-    d = hr.design()
-    assert np.allclose(d.s, [-0.4205, 0.4876], atol=1e-12)  # thesis after eq. (3.27)
-    assert d.t == pytest.approx(0.1761, abs=1e-12)  # thesis eq. (3.25)
-    r_plus_s = d.r + np.concatenate([[0.0], d.s])
-    assert np.allclose(r_plus_s, d.a_c, atol=1e-15)
+    d = thesis_design()
+    assert np.allclose(d.S, [-0.4205, 0.4876], atol=1e-12)  # thesis after eq. (3.27)
+    assert d.T[0] == pytest.approx(0.1761, abs=1e-12)  # thesis eq. (3.25)
+    r_plus_s = d.R + np.concatenate([[0.0], d.S])
+    assert np.allclose(r_plus_s, d.A_c, atol=1e-15)
 
 
 @pytest.mark.parametrize("delta", [-1.3, -0.4, 0.0, 0.3, 0.8])
 def test_mismatch_loop_is_the_spec_cubic(delta):
-    d = hr.design()
-    cubic = hr.mismatch_closed_loop(d.r, d.s, delta)
+    d = thesis_design()
+    cubic = hr.mismatch_closed_loop(d.R, d.S, delta)
     assert np.allclose(cubic, spec_cubic(delta), rtol=0.0, atol=1e-14)
-    a0, a1 = hr.mismatch_family(d.r, d.s)
+    a0, a1 = hr.mismatch_family(d.R, d.S)
     assert np.allclose(a0 + delta * a1, companion(spec_cubic(delta)), atol=1e-14)
     # the physical realisation [U(t), U(t-1), y(t-1)] has the same characteristic polynomial
-    phys = hr.mismatch_state_space(d.r, d.s, delta)
+    phys = hr.mismatch_state_space(d.R, d.S, delta)
     assert np.allclose(np.poly(phys), spec_cubic(delta), atol=1e-10)
 
 
 def test_nominal_loop_is_q_times_a_c():
-    d = hr.design()
-    assert np.allclose(hr.mismatch_closed_loop(d.r, d.s, 0.0), [*d.a_c, 0.0], atol=1e-15)
-    poles = np.roots(d.a_c)
+    d = thesis_design()
+    assert np.allclose(hr.mismatch_closed_loop(d.R, d.S, 0.0), [*d.A_c, 0.0], atol=1e-15)
+    poles = np.roots(d.A_c)
     assert np.allclose(sorted(poles.imag), [-0.24631, 0.24631], atol=1e-4)
     assert np.allclose(poles.real, 0.66025, atol=1e-4)
 
@@ -234,8 +235,8 @@ def test_stable_box_that_is_not_quadratically_stable():
 def test_continuous_test_misjudges_the_discrete_loop():
     # why the thesis mode is not a stability test: the design A_c is Schur stable but fails the
     # continuous test, and the case II box (declared stable) holds a Schur-unstable polynomial.
-    assert stability_measure(companion(hr.A_C), "discrete") < 0.0
-    assert not is_quadratically_stable([companion(hr.A_C)], time="continuous")
+    assert stability_measure(companion(THESIS_A_C), "discrete") < 0.0
+    assert not is_quadratically_stable([companion(THESIS_A_C)], time="continuous")
     vertex = companion([1.0, hr.CASE_II_ALPHA[0][0], hr.CASE_II_ALPHA[1][1]])
     assert stability_measure(vertex, "continuous") < 0.0
     assert stability_measure(vertex, "discrete") > 0.0
@@ -259,9 +260,9 @@ def test_sound_margin_case_ii(sound_margins):
 
 def test_sound_margin_is_realisation_independent(sound_margins):
     # rank-one uncertainty: the loop's own state-space form gives the same quadratic margin
-    d = hr.design()
-    p0 = hr.mismatch_state_space(d.r, d.s, 0.0)
-    p1 = hr.mismatch_state_space(d.r, d.s, 1.0) - p0
+    d = thesis_design()
+    p0 = hr.mismatch_state_space(d.R, d.S, 0.0)
+    p1 = hr.mismatch_state_space(d.R, d.S, 1.0) - p0
     for case, a_box in (("I", hr.CASE_I_A), ("II", hr.CASE_II_A)):
         centre, half = 0.5 * (a_box[0] + a_box[1]) - 0.5, 0.5 * (a_box[1] - a_box[0])
         r = quadratic_stability_margin(p0, p1, [centre], [half], time="discrete", tol=TOL)
@@ -289,8 +290,8 @@ def test_pointwise_interval_matches_root_locus_algebra():
 
 
 def test_sound_margins_are_below_pointwise_and_the_gap_is_real(sound_margins):
-    d = hr.design()
-    a0, a1 = hr.mismatch_family(d.r, d.s)
+    d = thesis_design()
+    a0, a1 = hr.mismatch_family(d.R, d.S)
 
     def loop(delta):
         return a0 + delta * a1

@@ -2,9 +2,10 @@
 cases I and II around eqs. (3.34)-(3.39)), in two modes.
 
 The design (thesis eqs. (3.24)-(3.28)): A_c = q^2 - 1.3205 q + 0.4966, R = q^2 - 0.9 q + 0.009
-and, from the Diophantine equation R + S = A_c (eq. (3.27)), S = -0.4205 q + 0.4876. The plant
-is the Hammerstein model (3.29), y(t) = a y(t-1) + x(t-1) + 0.1 x(t-2) with a = 0.5 in the
-U-model (3.30).
+and, from the Diophantine equation R + S = A_c (eq. (3.27)), S = -0.4205 q + 0.4876; it is the
+one design of the ch. 3 case study, ``hammerstein.thesis_design()`` (solved by
+``pole_placement.diophantine``). The plant is the Hammerstein model (3.29),
+y(t) = a y(t-1) + x(t-1) + 0.1 x(t-2) with a = 0.5 in the U-model (3.30).
 
 Thesis-reproduction mode (``thesis_alpha_margin``)
     The thesis fits a second-order "closed loop" q^2 + alpha1 q + alpha2 (eqs. (3.35), (3.38))
@@ -43,11 +44,11 @@ Sound mode (``sound_margin``, the recommended default)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from uautopilot.cases.hammerstein import HammersteinUModel, thesis_design
 from uautopilot.errors import InvalidInputError
+from uautopilot.pole_placement import PolePlacementDesign
 from uautopilot.report import ReportRow
 from uautopilot.robust import (
     MarginResult,
@@ -59,12 +60,8 @@ from uautopilot.validate import finite_array
 
 SECTION = "ch3 robust margin"
 
-#: thesis eq. (3.24); THESIS_NOTES: poles +0.66025 +/- 0.24631j (the printed minus is a typo)
-A_C = (1.0, -1.3205, 0.4966)
-#: thesis eq. (3.26)-(3.27): r1 = -0.9, r2 = 0.009 (roots 0.8899 and 0.0101)
-R_DESIGN = (1.0, -0.9, 0.009)
-#: the y(t-1) coefficient the U-model (3.30) assumes for the plant (3.29)
-A_MODEL = 0.5
+#: the y(t-1) coefficient the U-model (3.30) assumes for the plant (3.29): 0.5
+A_MODEL = HammersteinUModel().a
 
 #: thesis eq. (3.36): case I alpha boxes (alpha1, alpha2)
 CASE_I_ALPHA = ((0.6883, 1.7580), (0.4336, 1.4700))
@@ -77,32 +74,6 @@ CASE_II_A = (0.5, 1.3)
 
 #: range searched for the pointwise stability interval of a
 POINTWISE_SEARCH = (-10.0, 10.0)
-
-
-@dataclass(frozen=True)
-class PolePlacementDesign:
-    """R U = T w - S y with R + S = A_c (thesis eqs. (3.3)-(3.5), (3.27)); descending powers."""
-
-    a_c: np.ndarray
-    r: np.ndarray
-    s: np.ndarray
-    t: float
-
-
-def design(a_c=A_C, r=R_DESIGN) -> PolePlacementDesign:
-    """Solve the U-model Diophantine equation R + S = A_c for S (thesis eq. (3.27)).
-
-    deg R = deg A_c and deg S < deg R (causality, after eq. (3.2)); T = A_c(1) (eq. (3.5)).
-    """
-    ac = finite_array(a_c, "a_c", shape=(None,))
-    rr = finite_array(r, "r", shape=(None,))
-    if ac.size != rr.size or ac.size < 2 or ac[0] != 1.0 or rr[0] != 1.0:
-        raise InvalidInputError(
-            f"a_c {ac.tolist()} and r {rr.tolist()}: both must be monic and of the same degree "
-            "(>= 1) so that S = A_c - R has a lower degree"
-        )
-    s = (ac - rr)[1:]  # thesis eq. (3.27): s0 = a1 - r1, s1 = a2 - r2, ...
-    return PolePlacementDesign(a_c=ac, r=rr, s=s, t=float(np.sum(ac)))
 
 
 def mismatch_closed_loop(r, s, delta: float) -> np.ndarray:
@@ -173,12 +144,13 @@ def thesis_alpha_margin(alpha1_box, alpha2_box, tol: float = 1e-5) -> MarginResu
 
 def sound_margin(a_box, dsg: PolePlacementDesign | None = None, tol: float = 1e-5) -> MarginResult:
     """Sound mode: discrete test A'PA - P < 0 on the exact mismatched loop, for the plant's
-    y(t-1) coefficient a in ``a_box`` (theta = 1 is the box itself)."""
+    y(t-1) coefficient a in ``a_box`` (theta = 1 is the box itself). ``dsg``: the pole
+    placement design, default the thesis's (``hammerstein.thesis_design()``)."""
     box = finite_array(a_box, "a_box", shape=(2,))
     if box[1] < box[0]:
         raise InvalidInputError(f"a_box {box.tolist()}: must be (lower, upper)")
-    d = design() if dsg is None else dsg
-    a0, a1 = mismatch_family(d.r, d.s)
+    d = thesis_design() if dsg is None else dsg
+    a0, a1 = mismatch_family(d.R, d.S)
     centre = 0.5 * (box[0] + box[1]) - A_MODEL
     half = 0.5 * (box[1] - box[0])
     return quadratic_stability_margin(a0, a1, [centre], [half], time="discrete", tol=tol)
@@ -186,10 +158,10 @@ def sound_margin(a_box, dsg: PolePlacementDesign | None = None, tol: float = 1e-
 
 def pointwise_interval(dsg: PolePlacementDesign | None = None) -> tuple[float, float]:
     """The interval of a (around the model's 0.5) on which the frozen mismatched loop is stable."""
-    d = design() if dsg is None else dsg
+    d = thesis_design() if dsg is None else dsg
 
     def loop(a: float) -> np.ndarray:
-        return companion(mismatch_closed_loop(d.r, d.s, a - A_MODEL))
+        return companion(mismatch_closed_loop(d.R, d.S, a - A_MODEL))
 
     lower, upper = POINTWISE_SEARCH
     return pointwise_stability_interval(loop, A_MODEL, lower, upper, time="discrete")
