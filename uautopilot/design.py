@@ -26,6 +26,7 @@ import control
 import numpy as np
 import scipy.signal
 
+from uautopilot.discretise import state_input_matrices
 from uautopilot.errors import DesignError, InvalidInputError
 from uautopilot.validate import finite_array, square_matrix
 
@@ -112,16 +113,7 @@ class LinearDesign:
 
 
 def _model(G, H) -> tuple[np.ndarray, np.ndarray]:
-    g = square_matrix(G, "G")
-    n = g.shape[0]
-    h = finite_array(H, "H")
-    if h.ndim == 1:
-        h = h.reshape(-1, 1)
-    if h.ndim != 2 or h.shape[0] != n:
-        raise InvalidInputError(
-            f"H: shape {h.shape} given, ({n}, p) expected to match G of shape ({n}, {n})"
-        )
-    return g, h
+    return state_input_matrices(G, H, names=("G", "H"))
 
 
 def uncontrollable_modes(G, H, *, only_unstable: bool = False) -> np.ndarray:
@@ -297,6 +289,8 @@ def companion(coefficients, *, dt: float) -> LinearDesign:
     ``coefficients`` = [1, a_1, ..., a_k] of A_c(q) = q^k + a_1 q^(k-1) + ... + a_k (thesis
     eq. (4.1)). A_d has ones on the superdiagonal and last row [-a_k, ..., -a_1]; B_d = e_k.
     Thesis (4.35)/(4.38): [1, -0.2, 0.3] gives A_d = [[0, 1], [-0.3, 0.2]], B_d = [0, 1]'.
+    (:func:`uautopilot.robust.companion` is the plain matrix in the first-row form used for the
+    LMI families; it is J A_d J with J the reversal permutation.)
     """
     c = finite_array(coefficients, "coefficients", (None,))
     if c.size < 2:

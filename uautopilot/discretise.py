@@ -24,20 +24,34 @@ import scipy.linalg
 from uautopilot.errors import InvalidInputError
 from uautopilot.validate import finite_array, square_matrix
 
-__all__ = ["euler", "zoh"]
+__all__ = ["euler", "state_input_matrices", "zoh"]
 
 
-def _check(A, B, dt) -> tuple[np.ndarray, np.ndarray, float]:
-    """Validate (A, B, dt); return A (n, n), B (n, p) and dt as float."""
-    a = square_matrix(A, "A")
+def state_input_matrices(
+    A, B, names: tuple[str, str] = ("A", "B")
+) -> tuple[np.ndarray, np.ndarray]:
+    """Validate a linear model's state and input matrices; return A (n, n) and B (n, p).
+
+    A 1-D B of length n is read as one input column. ``names`` are used in the messages:
+    ("A", "B") for a continuous model, ("G", "H") for a discrete one (:mod:`uautopilot.design`).
+    """
+    a_name, b_name = names
+    a = square_matrix(A, a_name)
     n = a.shape[0]
-    b = finite_array(B, "B")
+    b = finite_array(B, b_name)
     if b.ndim == 1:
         b = b.reshape(-1, 1)
     if b.ndim != 2 or b.shape[0] != n:
         raise InvalidInputError(
-            f"B: shape {b.shape} given, ({n}, p) expected to match A of shape ({n}, {n})"
+            f"{b_name}: shape {b.shape} given, ({n}, p) expected to match {a_name} of shape "
+            f"({n}, {n})"
         )
+    return a, b
+
+
+def _check(A, B, dt) -> tuple[np.ndarray, np.ndarray, float]:
+    """Validate (A, B, dt); return A (n, n), B (n, p) and dt as float."""
+    a, b = state_input_matrices(A, B)
     try:
         step = float(dt)
     except (TypeError, ValueError) as exc:

@@ -83,6 +83,12 @@ def companion(coefficients) -> np.ndarray:
     -[c1 ... cn] as its first row and ones on the subdiagonal; its characteristic polynomial is
     the given one, and it is affine in the coefficients (so an affine-in-delta polynomial gives
     an affine-in-delta matrix family).
+
+    Not :func:`uautopilot.design.companion`, which builds a desired loop (a LinearDesign with
+    B_d and dt) in the controllable canonical form of thesis eq. (4.17): last row reversed,
+    ones on the superdiagonal, i.e. J C J for this matrix C and the reversal permutation J.
+    The two are similar matrices (same characteristic polynomial), kept apart so that
+    neither module pulls in the other's heavy dependency (cvxpy here, python-control there).
     """
     c = finite_array(coefficients, "coefficients", shape=(None,))
     if c.size < 2:
