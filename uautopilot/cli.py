@@ -7,6 +7,8 @@ MAVLink or rerun code.
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
 
 
@@ -16,6 +18,80 @@ def _cmd_thesis(args: argparse.Namespace) -> int:
     rows = collect_rows()
     print(format_table(rows))
     return 0 if all(r.ok for r in rows) else 1
+
+
+def _vector3(text: str) -> tuple[float, float, float]:
+    try:
+        parts = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        parts = ()
+    if len(parts) != 3 or not all(math.isfinite(v) for v in parts):
+        raise argparse.ArgumentTypeError(f"{text!r}: give three numbers N,E,D, e.g. 2,0,0")
+    return parts
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a number > 0")
+    return value
+
+
+def _print_summary(summary, as_json: bool) -> None:
+    data = summary.as_dict()
+    if as_json:
+        print(json.dumps(data))
+        return
+    print(f"mission {'completed' if summary.completed else 'NOT completed'}: {summary.reason}")
+    print(f"  items reached          {summary.items_reached} / {summary.items_total}")
+    print(f"  flight time            {summary.flight_time_s:.2f} s")
+    print(
+        f"  cross-track RMS / max  {summary.cross_track_rms_m:.4f} / "
+        f"{summary.cross_track_max_m:.4f} m (straight legs)"
+    )
+    print(f"  max tilt               {summary.max_tilt_deg:.1f} deg")
+    print(f"  motor saturation       {100 * summary.saturation_share:.2f} % of steps")
+    print(f"  motor command range    {summary.u_min_v2:.1f} .. {summary.u_max_v2:.1f} V^2")
+
+
+def _cmd_fly(args: argparse.Namespace) -> int:
+    from mavlink_bridge.mission_files import load_mission
+    from sim.flight import FlightConfig, fly_mission
+    from sim.quadrotor import WindModel
+    from uautopilot.errors import UAutopilotError
+    from uautopilot.quadrotor.params import THESIS_QUADROTOR
+
+    try:
+        mission = load_mission(args.mission)
+        plant = THESIS_QUADROTOR.with_mismatch(
+            mass_scale=args.mass_scale, inertia_scale=args.inertia_scale
+        )
+        wind = None
+        if args.wind is not None or args.gust_std is not None:
+            gust = args.gust_std if args.gust_std is not None else 0.0
+            wind = WindModel(
+                mean_ned_mps=args.wind or (0.0, 0.0, 0.0),
+                gust_std_ned_mps=(gust, gust, gust / 2),
+                seed=args.seed,
+            )
+        config = FlightConfig(
+            control_hz=args.control_hz,
+            physics_hz=args.physics_hz,
+            plant_params=plant,
+            wind=wind,
+            timeout_s=args.timeout,
+        )
+        result = fly_mission(mission, config)
+        if args.trajectory:
+            result.save(args.trajectory)
+    except UAutopilotError as exc:
+        print(f"uautopilot fly: {exc}", file=sys.stderr)
+        return 2
+    _print_summary(result.summary, args.json)
+    return 0 if result.summary.completed else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,6 +104,55 @@ def build_parser() -> argparse.ArgumentParser:
         "thesis", help="reproduce the thesis's numbers and print quantity/thesis/ours/verdict"
     )
     thesis.set_defaults(func=_cmd_thesis)
+
+    fly = sub.add_parser(
+        "fly",
+        help="fly a mission in process (simulator + navigator + controller, no sockets)",
+        description="Fly MISSION (.plan, .waypoints or .txt) with the quadrotor simulator and "
+        "the U-state-space controller in one process; print the summary. Exit 0 only if the "
+        "mission completed.",
+    )
+    fly.add_argument("mission", help="mission file: QGC .plan or QGC WPL 110 .waypoints/.txt")
+    fly.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    fly.add_argument("--control-hz", type=_positive, default=250.0, help="control rate (250)")
+    fly.add_argument("--physics-hz", type=_positive, default=1000.0, help="physics rate (1000)")
+    fly.add_argument(
+        "--wind", type=_vector3, default=None, metavar="N,E,D", help="constant wind in m/s, NED"
+    )
+    fly.add_argument(
+        "--gust-std",
+        type=float,
+        default=None,
+        metavar="M_S",
+        help="gust standard deviation in m/s (horizontal; half of it vertical)",
+    )
+    fly.add_argument("--seed", type=int, default=0, help="gust random seed")
+    fly.add_argument(
+        "--mass-scale",
+        type=_positive,
+        default=1.0,
+        help="true mass / the controller's (mismatch), e.g. 1.3",
+    )
+    fly.add_argument(
+        "--inertia-scale",
+        type=_vector3,
+        default=(1.0, 1.0, 1.0),
+        metavar="X,Y,Z",
+        help="true inertia / the controller's, per axis",
+    )
+    fly.add_argument(
+        "--timeout",
+        type=_positive,
+        default=None,
+        help="simulated-time limit in s (default: 3x the mission's duration)",
+    )
+    fly.add_argument(
+        "--trajectory",
+        default=None,
+        metavar="FILE",
+        help="write the trajectory to FILE.csv or FILE.npz",
+    )
+    fly.set_defaults(func=_cmd_fly)
     return parser
 
 
