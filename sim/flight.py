@@ -158,7 +158,7 @@ def fly_mission(
         # --- the main loop: state -> navigator -> controller -> safety gate -> plant ----------
         t = k * dt
         view = VehicleStateNed(
-            x[POS], x[VEL], float(x[PSI]), landed=bool(plant.landed[0]), armed=armed
+            x[POS], x[VEL], float(x[PSI]), landed=None, armed=armed
         )
         out = nav.step(view, dt)
         if out.arm_request and not out.disarm_request and not armed:
