@@ -16,6 +16,7 @@ CASE_MODULES = (
     "uautopilot.cases.hammerstein_robust",
     "uautopilot.cases.ch4_siso",
     "uautopilot.cases.f16_case3",
+    "uautopilot.cases.quadrotor_ch5",
     "uautopilot.cases.pendulum",
 )
 
