@@ -1,0 +1,917 @@
+"""The one pymavlink wrapper: MAVLink 2 links over UDP and TCP on plain sockets.
+
+Nothing else in the project imports pymavlink (except ``tlog.py``): build messages as
+``mavlink.MAVLink_heartbeat_message(...)`` objects and let a :class:`Link` pack and send them.
+``mavlink`` is ``pymavlink.dialects.v20.common`` imported directly (MAVLink 2 framing, the
+common dialect), so no process-wide environment variable (MAVLINK20, MAVLINK_DIALECT) is read
+or set, and ``mavutil`` is never used.
+
+Framing is ours, decoding is pymavlink's. pymavlink's stream parser (``MAVLink.parse_char`` /
+``parse_buffer``) has three pitfalls for a vehicle link (see MAVLINK_NOTES, tests/bridge):
+
+1. It keeps one byte buffer for everything it is fed. A UDP datagram ``FD FF ...`` makes it
+   wait for 267 bytes, so it swallows the next valid datagrams; with ``robust_parsing`` off,
+   garbage makes the buffer grow without bound.
+2. When a candidate frame fails (bad CRC, bad length) it skips the whole claimed length
+   (up to 279 bytes) instead of looking for the next start byte inside it, so garbage that
+   happens to contain 0xFD loses the valid frame that follows it in the same datagram.
+3. A frame whose message id the dialect does not know comes back as ``UNKNOWN_<id>`` without
+   any CRC check, and ``MAV_IGNORE_CRC`` in the environment switches CRC checks off.
+
+So :class:`FrameParser` finds frames itself: it looks for a start byte (0xFD MAVLink 2, 0xFE
+MAVLink 1, which MAVProxy sends until it hears MAVLink 2), checks the header and the CRC with
+the message's CRC_EXTRA, and only then decodes the frame into pymavlink's message object
+(:func:`decode_frame`: the same object ``MAVLink.decode`` builds, at a third of its cost). A
+candidate that fails is resynchronised from the next byte (skipped whole only when a frame
+plausibly ends there: the end of the datagram or another start byte), so no valid frame is
+lost behind garbage. Each UDP datagram is parsed on its own (no state carried between
+datagrams); a TCP stream keeps at most one incomplete frame (< 280 bytes) between reads.
+Unknown message ids, bad CRCs and undecodable frames are dropped and counted in
+:class:`LinkStats`, never returned.
+
+The link is sans-policy: it answers nothing (no heartbeats, no acks) and reads no clock except
+for the .tlog wall-clock timestamps. Signing is not implemented: signed frames are accepted
+without verifying the signature (as pymavlink does without a key) and we never sign.
+"""
+
+from __future__ import annotations
+
+import errno
+import math
+import operator
+import random
+import re
+import select
+import socket
+import struct
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from uautopilot.errors import InvalidInputError
+
+if TYPE_CHECKING:
+    from mavlink_bridge.tlog import TlogWriter
+
+__all__ = [
+    "FrameParser",
+    "Link",
+    "LinkClosed",
+    "LinkError",
+    "LinkStats",
+    "LossModel",
+    "Received",
+    "mavlink",
+]
+
+# --- framing constants (MAVLink 1 and 2 wire format) -------------------------------------------
+STX_V2 = 0xFD
+STX_V1 = 0xFE
+_HEADER_V2 = 10
+_HEADER_V1 = 6
+_SIGNATURE_LEN = 13
+_IFLAG_SIGNED = 0x01
+#: the longest frame: MAVLink 2 header + 255 payload bytes + CRC + signature.
+MAX_FRAME_LEN = _HEADER_V2 + 255 + 2 + _SIGNATURE_LEN
+_START = re.compile(b"[\xfd\xfe]")
+
+#: message id -> its CRC_EXTRA byte, for every message of the common dialect.
+_CRC_EXTRA: dict[int, bytes] = {
+    msgid: bytes((cls.crc_extra,)) for msgid, cls in mavlink.mavlink_map.items()
+}
+
+if mavlink.mcrf4xx is not None:  # fastcrc, which pymavlink itself uses when it is installed
+    _mcrf4xx = mavlink.mcrf4xx
+else:  # pragma: no cover - only without fastcrc
+
+    def _mcrf4xx(data, crc):
+        acc = mavlink.x25crc()
+        acc.crc = crc
+        acc.accumulate(bytes(data))
+        return acc.crc
+
+
+
+class _DecodePlan:
+    """How to turn one message type's payload into its constructor arguments (built once).
+
+    It reproduces pymavlink's ``MAVLink.decode`` for that type (zero-padding of truncated
+    MAVLink 2 payloads, wire order to field order, arrays as lists, strings stripped of their
+    trailing NULs) without recomputing the field layout on every frame, which is most of
+    decode's cost; tests/bridge/test_link.py checks the result against decode() for every
+    message of the dialect.
+    """
+
+    __slots__ = ("byte_fields", "cls", "size", "take", "unpack")
+
+    def __init__(self, cls: type[mavlink.MAVLink_message]):
+        self.cls = cls
+        self.unpack = cls.unpacker.unpack
+        self.size = cls.unpacker.size
+        orders = list(cls.orders)
+        lengths = list(cls.lengths)
+        if sum(lengths) == len(lengths):  # no numeric arrays: a permutation of the tuple
+            if len(orders) == 1:
+                only = orders[0]
+                self.take = lambda t: (t[only],)
+            else:
+                self.take = operator.itemgetter(*orders)
+        else:
+            spans = [(sum(lengths[:order]), lengths[order]) for order in orders]
+
+            def take(t, spans=spans):
+                return [t[tip] if n == 1 else list(t[tip : tip + n]) for tip, n in spans]
+
+            self.take = take
+        probe = self.take(self.unpack(bytes(self.size)))
+        self.byte_fields = tuple(i for i, v in enumerate(probe) if isinstance(v, bytes))
+
+
+_PLANS: dict[int, _DecodePlan] = {}
+_ZEROS = bytes(256)
+
+
+def _plan(msgid: int) -> _DecodePlan:
+    plan = _PLANS.get(msgid)
+    if plan is None:
+        plan = _PLANS[msgid] = _DecodePlan(mavlink.mavlink_map[msgid])
+    return plan
+
+
+def decode_frame(raw: bytes) -> mavlink.MAVLink_message:
+    """Decode one complete frame already checked by FrameParser.check (GOOD), into the same
+    message object pymavlink's ``MAVLink.decode`` builds (fields, header, crc, msgbuf)."""
+    if raw[0] == STX_V2:
+        mlen = raw[1]
+        incompat = raw[2]
+        compat = raw[3]
+        seq, sysid, compid = raw[4], raw[5], raw[6]
+        msgid = raw[7] | (raw[8] << 8) | (raw[9] << 16)
+        header_len = _HEADER_V2
+        sig_len = _SIGNATURE_LEN if incompat & _IFLAG_SIGNED else 0
+    else:
+        mlen, seq, sysid, compid, msgid = raw[1], raw[2], raw[3], raw[4], raw[5]
+        incompat = compat = 0
+        header_len = _HEADER_V1
+        sig_len = 0
+    plan = _plan(msgid)
+    payload = raw[header_len : header_len + mlen]
+    if mlen < plan.size:  # MAVLink 2 strips trailing zeros of the payload
+        payload += _ZEROS[: plan.size - mlen]
+    elif mlen > plan.size:
+        payload = payload[: plan.size]
+    args = plan.take(plan.unpack(payload))
+    if plan.byte_fields:
+        args = list(args)
+        for i in plan.byte_fields:
+            args[i] = args[i].rstrip(b"\x00")
+    msg = plan.cls(*args)
+    crc_at = len(raw) - 2 - sig_len
+    msg._msgbuf = bytearray(raw)
+    msg._payload = msg._msgbuf[6:crc_at]  # sic: pymavlink's decode slices from 6 for v1 and v2
+    msg._crc = raw[crc_at] | (raw[crc_at + 1] << 8)
+    msg._header = mavlink.MAVLink_header(msgid, incompat, compat, mlen, seq, sysid, compid)
+    return msg
+
+
+# results of FrameParser.check
+NEED_MORE = 0  # not enough bytes to decide
+NOT_FRAME = 1  # the start byte does not begin a frame (bad header)
+GOOD = 2  # known message id, CRC correct
+BAD_CRC = 3  # known message id, CRC wrong
+UNKNOWN_ID = 4  # message id not in the common dialect (CRC cannot be checked)
+
+#: bytes read from a stream socket per recv() call.
+_STREAM_CHUNK = 65536
+#: a recv() call reads at most this much from a TCP socket (so one call cannot starve the loop).
+_STREAM_BYTES_PER_RECV = 4 * _STREAM_CHUNK
+#: a recv() call reads at most this many UDP datagrams.
+_DATAGRAMS_PER_RECV = 256
+#: udpin remembers this many peers (the most recently heard ones).
+MAX_UDP_PEERS = 16
+_SOCKET_BUFFER = 1 << 20
+
+
+class LinkError(ConnectionError):
+    """A link cannot be opened or used: the message names the address and what to do."""
+
+
+class LinkClosed(LinkError):
+    """The TCP peer closed the connection (or reset it); the message names the peer."""
+
+
+@dataclass
+class LinkStats:
+    """Counters of one link (or one FrameParser). All start at 0.
+
+    frames_in / bytes_in: frames returned by recv / bytes read from the socket (all of them).
+    frames_out / bytes_out: frames / bytes written to the socket (per destination).
+    bad_crc: frames of a known message id whose CRC is wrong.
+    unknown_id: frames whose message id the common dialect does not know (never returned).
+    malformed: frames with a correct CRC that cannot be decoded, plus runs of bytes that
+        are not a frame at all (garbage, a frame cut short by the end of a datagram): one count
+        per contiguous run; ``junk_bytes`` counts their bytes.
+    dropped_by_loss: frames dropped by the LossModel, sent and received.
+    buffer_overflow: times the stream buffer had to discard bytes to stay bounded. It stays 0 by
+        construction: the framer never keeps more than one incomplete frame (< 280 bytes);
+        ``rx_buffer_peak`` is the most it kept.
+    send_errors: frames not sent: no peer yet (udpin, tcpin before accept), a full UDP socket
+        buffer, an unreachable UDP destination.
+    """
+
+    frames_in: int = 0
+    frames_out: int = 0
+    bytes_in: int = 0
+    bytes_out: int = 0
+    bad_crc: int = 0
+    unknown_id: int = 0
+    malformed: int = 0
+    dropped_by_loss: int = 0
+    buffer_overflow: int = 0
+    junk_bytes: int = 0
+    send_errors: int = 0
+    rx_buffer_peak: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class Received:
+    """One decoded, CRC-checked message of the common dialect."""
+
+    msg: mavlink.MAVLink_message
+    peer: tuple[str, int]  # (host, port) it came from
+    raw: bytes  # the frame bytes (for the tlog)
+
+
+class LossModel:
+    """Drops whole frames with probability ``drop_probability``, reproducibly from ``seed``.
+
+    A Link given one asks it once per frame sent (per destination) and once per frame received;
+    dropped frames are counted in ``LinkStats.dropped_by_loss`` and not written to the tlog
+    (the tlog records what crossed this process's socket).
+    """
+
+    def __init__(self, drop_probability: float, seed: int):
+        if (
+            isinstance(drop_probability, bool)
+            or not isinstance(drop_probability, int | float)
+            or not 0.0 <= drop_probability <= 1.0
+        ):
+            raise InvalidInputError(
+                f"LossModel drop_probability {drop_probability!r}: must be a number in [0, 1] "
+                "(0.05 drops 5 % of the frames)"
+            )
+        if isinstance(seed, bool) or not isinstance(seed, int):
+            raise InvalidInputError(f"LossModel seed {seed!r}: must be an integer")
+        self.drop_probability = float(drop_probability)
+        self.seed = seed
+        self._rng = random.Random(seed)
+
+    def drop(self) -> bool:
+        """Decide the fate of one frame: True means drop it."""
+        return self._rng.random() < self.drop_probability
+
+
+class FrameParser:
+    """Sans-IO MAVLink 1/2 framer and decoder (the Link's receive path, usable on its own).
+
+    ``parse_datagram(data)`` parses one datagram with no state carried over; ``feed(chunk)``
+    parses a byte stream, keeping only an incomplete trailing frame between calls. Both return
+    ``[(msg, raw), ...]`` for the good frames, in order, and count the rest in ``stats``.
+    """
+
+    def __init__(self, stats: LinkStats | None = None):
+        self.stats = stats if stats is not None else LinkStats()
+        self._buf = bytearray()
+        self._in_junk = False
+
+    @property
+    def buffered(self) -> int:
+        """Bytes of an incomplete frame kept from the stream (always < MAX_FRAME_LEN)."""
+        return len(self._buf)
+
+    def reset(self) -> None:
+        """Forget any partial stream data (a new TCP connection)."""
+        self._buf = bytearray()
+        self._in_junk = False
+
+    def parse_datagram(self, data: bytes) -> list[tuple[mavlink.MAVLink_message, bytes]]:
+        """All good frames of one datagram; a frame cut short at its end counts as malformed."""
+        out: list[tuple[mavlink.MAVLink_message, bytes]] = []
+        self._in_junk = False
+        self._scan(data, len(data), True, out)
+        self._in_junk = False
+        return out
+
+    def feed(self, chunk: bytes) -> list[tuple[mavlink.MAVLink_message, bytes]]:
+        """All good frames completed by ``chunk`` of a byte stream."""
+        out: list[tuple[mavlink.MAVLink_message, bytes]] = []
+        buf = self._buf
+        buf += chunk
+        consumed = self._scan(buf, len(buf), False, out)
+        del buf[:consumed]
+        kept = len(buf)
+        if kept > self.stats.rx_buffer_peak:
+            self.stats.rx_buffer_peak = kept
+        return out
+
+    @staticmethod
+    def check(buf, i: int, end: int) -> tuple[int, int]:
+        """Classify the candidate frame starting at ``buf[i]`` (a start byte): (result, length).
+
+        ``length`` is the frame's total length when the header could be read, else 0.
+        """
+        avail = end - i
+        if buf[i] == STX_V2:
+            if avail < 3:
+                return NEED_MORE, 0
+            mlen = buf[i + 1]
+            flags = buf[i + 2]
+            if flags & ~_IFLAG_SIGNED:
+                return NOT_FRAME, 0  # an incompatibility flag we do not know: not for us
+            total = _HEADER_V2 + mlen + 2 + (_SIGNATURE_LEN if flags & _IFLAG_SIGNED else 0)
+            if avail < total:
+                return NEED_MORE, total
+            msgid = buf[i + 7] | (buf[i + 8] << 8) | (buf[i + 9] << 16)
+            crc_at = i + _HEADER_V2 + mlen
+        else:
+            if avail < 2:
+                return NEED_MORE, 0
+            mlen = buf[i + 1]
+            total = _HEADER_V1 + mlen + 2
+            if avail < total:
+                return NEED_MORE, total
+            msgid = buf[i + 5]
+            crc_at = i + _HEADER_V1 + mlen
+        extra = _CRC_EXTRA.get(msgid)
+        if extra is None:
+            return UNKNOWN_ID, total
+        with memoryview(buf) as view:
+            crc = _mcrf4xx(extra, _mcrf4xx(view[i + 1 : crc_at], 0xFFFF))
+        if crc != buf[crc_at] | (buf[crc_at + 1] << 8):
+            return BAD_CRC, total
+        return GOOD, total
+
+    def _junk(self, n: int) -> None:
+        self.stats.junk_bytes += n
+        if not self._in_junk:
+            self.stats.malformed += 1
+            self._in_junk = True
+
+    def _scan(self, buf, end: int, final: bool, out: list) -> int:
+        """Parse ``buf[:end]``; return how many bytes are consumed (the rest waits for more)."""
+        stats = self.stats
+        pos = 0
+        while pos < end:
+            first = buf[pos]
+            if first != STX_V2 and first != STX_V1:
+                found = _START.search(buf, pos, end)
+                nxt = found.start() if found is not None else end
+                self._junk(nxt - pos)
+                pos = nxt
+                continue
+            result, total = self.check(buf, pos, end)
+            if result == GOOD:
+                frame = buf[pos : pos + total]
+                raw = frame if type(frame) is bytes else bytes(frame)
+                try:
+                    msg = decode_frame(raw)
+                except (struct.error, ValueError, TypeError, IndexError, UnicodeError):
+                    # CRC is right, so it is a real frame we cannot decode: drop it whole
+                    stats.malformed += 1
+                else:
+                    out.append((msg, raw))
+                self._in_junk = False
+                pos += total
+                continue
+            if result == NEED_MORE:
+                if not final:
+                    break  # wait for the rest of the frame
+                self._junk(1)  # cut short by the end of the datagram: resync inside it
+                pos += 1
+                continue
+            if result == NOT_FRAME:
+                self._junk(1)
+                pos += 1
+                continue
+            # BAD_CRC or UNKNOWN_ID: a real frame only if one plausibly ends there
+            nxt = pos + total
+            if nxt == end and not final:
+                break  # decide when the next byte arrives
+            if nxt == end or buf[nxt] == STX_V2 or buf[nxt] == STX_V1:
+                if result == BAD_CRC:
+                    stats.bad_crc += 1
+                else:
+                    stats.unknown_id += 1
+                self._in_junk = False
+                pos = nxt
+            else:
+                self._junk(1)  # garbage that happens to hold a start byte: resync after it
+                pos += 1
+        return pos
+
+
+@dataclass(frozen=True)
+class _Url:
+    kind: str  # "udpin", "udpout", "tcpin", "tcp"
+    host: str  # resolved IPv4 address
+    port: int
+    bind_port: int | None  # udpout ?bind=PORT
+
+
+_KINDS = ("udpin", "udpout", "tcpin", "tcp")
+
+
+def _parse_url(url: str) -> _Url:
+    if not isinstance(url, str):
+        raise InvalidInputError(f"link url {url!r}: must be a string like 'udpin:0.0.0.0:14540'")
+    usage = (
+        f"link url {url!r}: expected KIND:HOST:PORT with KIND udpin, udpout, tcpin or tcp, "
+        "e.g. 'udpin:0.0.0.0:14540', 'udpout:127.0.0.1:14550?bind=14580', 'tcp:127.0.0.1:4560'"
+    )
+    kind, sep, rest = url.partition(":")
+    if not sep or kind not in _KINDS:
+        raise InvalidInputError(usage)
+    rest = rest.removeprefix("//")
+    rest, _, query = rest.partition("?")
+    host, sep, port_text = rest.rpartition(":")
+    if not sep:
+        raise InvalidInputError(usage)
+    port = _port(port_text, url, "port")
+    bind_port = None
+    if query:
+        key, _, value = query.partition("=")
+        if key != "bind" or kind != "udpout":
+            raise InvalidInputError(
+                f"link url {url!r}: the only option is '?bind=PORT' and only for udpout"
+            )
+        bind_port = _port(value, url, "bind port")
+    listening = kind in ("udpin", "tcpin")
+    if not host:
+        if not listening:
+            raise InvalidInputError(f"link url {url!r}: {kind} needs a host to send to")
+        host = "0.0.0.0"
+    if port == 0 and not listening:
+        raise InvalidInputError(f"link url {url!r}: {kind} needs a port in 1..65535")
+    try:
+        address = socket.gethostbyname(host)
+    except OSError as exc:
+        raise InvalidInputError(
+            f"link url {url!r}: cannot resolve host {host!r} ({exc}); use an IPv4 address"
+        ) from exc
+    return _Url(kind, address, port, bind_port)
+
+
+def _port(text: str, url: str, what: str) -> int:
+    if not text.isdigit() or not 0 <= int(text) <= 65535:
+        raise InvalidInputError(f"link url {url!r}: {what} {text!r} must be a number 0..65535")
+    return int(text)
+
+
+def _poll_ms(timeout_s: float) -> int:
+    return 0 if timeout_s <= 0.0 else max(1, math.ceil(timeout_s * 1000.0))
+
+
+def _check_timeout(timeout_s: float, what: str) -> float:
+    if (
+        isinstance(timeout_s, bool)
+        or not isinstance(timeout_s, int | float)
+        or not math.isfinite(timeout_s)
+        or timeout_s < 0.0
+    ):
+        raise InvalidInputError(
+            f"{what} timeout_s {timeout_s!r}: must be a finite number of seconds >= 0"
+        )
+    return float(timeout_s)
+
+
+def _bind(sock: socket.socket, host: str, port: int, proto: str) -> None:
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        if exc.errno == errno.EADDRINUSE:
+            why = "the port is already in use (another program, or another link of ours)"
+            todo = "stop the other user or choose another port"
+        elif exc.errno == errno.EACCES:
+            why = "permission denied"
+            todo = "use a port above 1023"
+        elif exc.errno == errno.EADDRNOTAVAIL:
+            why = "the address is not one of this machine's"
+            todo = "use 0.0.0.0 or 127.0.0.1"
+        else:
+            why = exc.strerror or str(exc)
+            todo = "check the address and port"
+        raise LinkError(f"cannot bind {proto} port {port} on {host}: {why}; {todo}") from exc
+
+
+class Link:
+    """A MAVLink 2 link over UDP or TCP. Open with :meth:`Link.open`; close (or use ``with``).
+
+    URLs: ``udpin:HOST:PORT`` binds and listens, ``send`` goes to every peer heard (the 16 most
+    recent); ``udpout:HOST:PORT[?bind=PORT]`` sends to HOST:PORT from an ephemeral (or the
+    given) local port and receives whatever comes back to that port; ``tcpin:HOST:PORT``
+    listens and accepts one peer (in ``accept`` or in ``recv``); ``tcp:HOST:PORT`` connects.
+    PORT 0 for udpin/tcpin picks a free port (see ``local_address``).
+    """
+
+    def __init__(
+        self,
+        *,
+        url: _Url,
+        name: str,
+        system_id: int,
+        component_id: int,
+        tlog: TlogWriter | None,
+        loss: LossModel | None,
+        send_timeout_s: float,
+    ):
+        """Private: use Link.open."""
+        self.url = url
+        self.kind = url.kind
+        self.name = name
+        self.stats = LinkStats()
+        self._tlog = tlog
+        self._loss = loss
+        self._send_timeout_s = send_timeout_s
+        self._mav = mavlink.MAVLink(None, system_id, component_id)
+        self._parser = FrameParser(self.stats)
+        self._sock: socket.socket | None = None  # UDP socket or connected TCP socket
+        self._listen: socket.socket | None = None  # tcpin listening socket
+        self._poll_in = select.poll()
+        self._udp_peers: OrderedDict[tuple[str, int], None] = OrderedDict()
+        self._target: tuple[str, int] | None = None  # udpout destination
+        self._remote: tuple[str, int] | None = None  # TCP peer
+        self._peer_closed_message: str | None = None
+        self._closed = False
+
+    # --- opening ---------------------------------------------------------------------------
+    @classmethod
+    def open(
+        cls,
+        url: str,
+        *,
+        system_id: int,
+        component_id: int,
+        tlog: TlogWriter | None = None,
+        loss: LossModel | None = None,
+        name: str | None = None,
+        connect_timeout_s: float = 2.0,
+        send_timeout_s: float = 2.0,
+    ) -> Link:
+        """Open a link (see the class docstring for the URL forms).
+
+        ``system_id``/``component_id`` (0..255) go into every frame sent. ``tlog`` receives every
+        frame sent and received (the caller owns and closes it). ``loss`` drops frames both
+        ways. ``name`` names the peer in error messages ("simulator" gives "simulator at
+        127.0.0.1:4560 closed the connection"). A TCP send that cannot proceed for
+        ``send_timeout_s`` (the peer stopped reading) raises LinkError.
+        """
+        parsed = _parse_url(url)
+        for value, what in ((system_id, "system_id"), (component_id, "component_id")):
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 255:
+                raise InvalidInputError(f"{what} {value!r}: must be an integer 0..255")
+        if name is not None and (not isinstance(name, str) or not name):
+            raise InvalidInputError(f"link name {name!r}: must be a non-empty string")
+        connect_timeout_s = _check_timeout(connect_timeout_s, "connect")
+        send_timeout_s = _check_timeout(send_timeout_s, "send")
+        link = cls(
+            url=parsed,
+            name=name if name is not None else "MAVLink peer",
+            system_id=system_id,
+            component_id=component_id,
+            tlog=tlog,
+            loss=loss,
+            send_timeout_s=send_timeout_s,
+        )
+        if parsed.kind in ("udpin", "udpout"):
+            link._open_udp()
+        elif parsed.kind == "tcpin":
+            link._open_tcpin()
+        else:
+            link._open_tcp(connect_timeout_s)
+        return link
+
+    def _open_udp(self) -> None:
+        url = self.url
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for option in (socket.SO_RCVBUF, socket.SO_SNDBUF):
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, option, _SOCKET_BUFFER)
+            except OSError:  # pragma: no cover - the kernel caps it silently on Linux
+                pass
+        if url.kind == "udpin":
+            _bind(sock, url.host, url.port, "UDP")
+        else:
+            _bind(sock, "0.0.0.0", url.bind_port or 0, "UDP")
+            self._target = (url.host, url.port)
+        sock.setblocking(False)
+        self._sock = sock
+        self._poll_in.register(sock.fileno(), select.POLLIN)
+
+    def _open_tcpin(self) -> None:
+        url = self.url
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        # allow a restart while old connections linger in TIME_WAIT; a live listener still
+        # makes bind fail with EADDRINUSE
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        _bind(sock, url.host, url.port, "TCP")
+        sock.listen(1)
+        sock.setblocking(False)
+        self._listen = sock
+        self._poll_accept = select.poll()
+        self._poll_accept.register(sock.fileno(), select.POLLIN)
+
+    def _open_tcp(self, connect_timeout_s: float) -> None:
+        url = self.url
+        where = f"{self.name} at {url.host}:{url.port}"
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        sock.settimeout(connect_timeout_s if connect_timeout_s > 0 else None)
+        try:
+            sock.connect((url.host, url.port))
+        except ConnectionRefusedError as exc:
+            sock.close()
+            raise LinkError(
+                f"cannot connect to {where}: connection refused (nothing listens on "
+                f"{url.host}:{url.port}); start it first, or check the host and port"
+            ) from exc
+        except TimeoutError as exc:
+            sock.close()
+            raise LinkError(
+                f"cannot connect to {where}: no answer within {connect_timeout_s} s; "
+                "check that the host is reachable and the port is right"
+            ) from exc
+        except OSError as exc:
+            sock.close()
+            raise LinkError(
+                f"cannot connect to {where}: {exc.strerror or exc}; check the host and port"
+            ) from exc
+        self._attach(sock, (url.host, url.port))
+
+    def _attach(self, sock: socket.socket, remote: tuple[str, int]) -> None:
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)  # small frames, now
+        sock.setblocking(False)
+        self._sock = sock
+        self._remote = (remote[0], remote[1])
+        self._peer_closed_message = None
+        self._parser.reset()
+        self._poll_in = select.poll()
+        self._poll_in.register(sock.fileno(), select.POLLIN)
+
+    # --- properties ------------------------------------------------------------------------
+    @property
+    def peers(self) -> list[tuple[str, int]]:
+        """Where ``send`` goes: udpin the peers heard (oldest first, at most 16), udpout its
+        target, TCP the connected peer (or nobody)."""
+        if self.kind == "udpin":
+            return list(self._udp_peers)
+        if self.kind == "udpout":
+            return [self._target] if self._target is not None else []
+        return [self._remote] if self._sock is not None and self._remote is not None else []
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        """Our socket's (host, port): the port a udpout receives replies on, or the port a
+        udpin/tcpin opened with port 0 listens on."""
+        sock = self._listen if self._listen is not None else self._sock
+        if sock is None:
+            raise LinkError(f"link to {self.name} is closed")
+        host, port = sock.getsockname()[:2]
+        return (host, port)
+
+    def fileno(self) -> int:
+        """The socket to wait on: the UDP socket, the connected TCP socket, or (tcpin before a
+        peer connects) the listening socket. -1 once closed."""
+        sock = self._sock if self._sock is not None else self._listen
+        return sock.fileno() if sock is not None else -1
+
+    # --- sending ---------------------------------------------------------------------------
+    def send(self, msg: mavlink.MAVLink_message) -> None:
+        """Pack ``msg`` (MAVLink 2, our ids, the next sequence number) and send it to the peers.
+
+        UDP is fire-and-forget (a frame that cannot be sent is counted in send_errors). TCP:
+        LinkClosed if the peer went away, LinkError if it stops reading for send_timeout_s.
+        """
+        if self._closed:
+            raise LinkError(f"link to {self.name} is closed; open a new one")
+        mav = self._mav
+        try:
+            raw = msg.pack(mav)
+        except (struct.error, TypeError, ValueError, AttributeError, OverflowError) as exc:
+            kind = msg.get_type() if hasattr(msg, "get_type") else type(msg).__name__
+            raise InvalidInputError(
+                f"cannot pack {kind}: {exc}; check the field values against the message "
+                "definition (integer fields need integers in range, arrays their full length)"
+            ) from exc
+        mav.seq = (mav.seq + 1) & 0xFF
+        stats = self.stats
+        loss = self._loss
+        if self.kind == "udpin" or self.kind == "udpout":
+            destinations = self._udp_peers if self.kind == "udpin" else (self._target,)
+            sock = self._sock
+            sent = False
+            for destination in destinations:
+                if loss is not None and loss.drop():
+                    stats.dropped_by_loss += 1
+                    continue
+                try:
+                    sock.sendto(raw, destination)
+                except OSError:  # full buffer, unreachable: UDP loses it, like the wire would
+                    stats.send_errors += 1
+                    continue
+                stats.frames_out += 1
+                stats.bytes_out += len(raw)
+                sent = True
+            if not destinations:
+                stats.send_errors += 1
+            if sent and self._tlog is not None:
+                self._tlog.write(raw)
+            return
+        if self._sock is None:
+            if self._peer_closed_message is not None:
+                raise LinkClosed(self._peer_closed_message)
+            stats.send_errors += 1  # tcpin before any peer connected
+            return
+        if loss is not None and loss.drop():
+            stats.dropped_by_loss += 1
+            return
+        self._send_stream(raw)
+        stats.frames_out += 1
+        stats.bytes_out += len(raw)
+        if self._tlog is not None:
+            self._tlog.write(raw)
+
+    def _send_stream(self, raw: bytes) -> None:
+        sock = self._sock
+        view = memoryview(raw)
+        deadline = None
+        poller = None
+        while True:
+            try:
+                n = sock.send(view)
+            except BlockingIOError:
+                n = 0
+            except (BrokenPipeError, ConnectionResetError) as exc:
+                self._peer_gone()
+                raise LinkClosed(self._peer_closed_message) from exc
+            if n == len(view):
+                return
+            view = view[n:]
+            # the peer is not reading fast enough: wait for room, but not forever
+            if deadline is None:
+                deadline = time.monotonic() + self._send_timeout_s
+                poller = select.poll()
+                poller.register(sock.fileno(), select.POLLOUT)
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0 or not poller.poll(_poll_ms(remaining)):
+                host, port = self._remote
+                raise LinkError(
+                    f"{self.name} at {host}:{port} stopped reading: a send was blocked for "
+                    f"{self._send_timeout_s} s; is it stalled?"
+                )
+
+    # --- receiving -------------------------------------------------------------------------
+    def recv(self, timeout_s: float) -> list[Received]:
+        """Wait up to ``timeout_s`` for data and return every message decoded from what arrived
+        (possibly [] on a timeout or if only junk came). tcpin accepts a peer first if it has
+        none. TCP: LinkClosed once the peer has closed (after its last frames are returned)."""
+        timeout_s = _check_timeout(timeout_s, "recv")
+        if self._closed:
+            raise LinkError(f"link to {self.name} is closed; open a new one")
+        if self.kind == "udpin" or self.kind == "udpout":
+            return self._recv_udp(timeout_s)
+        return self._recv_tcp(timeout_s)
+
+    def _recv_udp(self, timeout_s: float) -> list[Received]:
+        if not self._poll_in.poll(_poll_ms(timeout_s)):
+            return []
+        out: list[Received] = []
+        sock = self._sock
+        stats = self.stats
+        parse = self._parser.parse_datagram
+        loss = self._loss
+        tlog = self._tlog
+        udpin = self.kind == "udpin"
+        for _ in range(_DATAGRAMS_PER_RECV):
+            try:
+                data, addr = sock.recvfrom(65535)
+            except BlockingIOError:
+                break
+            except ConnectionRefusedError:  # ICMP for an earlier send: nothing to read
+                continue
+            stats.bytes_in += len(data)
+            frames = parse(data)
+            if not frames:
+                continue
+            peer = (addr[0], addr[1])
+            if udpin:
+                self._remember(peer)
+            for msg, raw in frames:
+                if loss is not None and loss.drop():
+                    stats.dropped_by_loss += 1
+                    continue
+                stats.frames_in += 1
+                if tlog is not None:
+                    tlog.write(raw)
+                out.append(Received(msg, peer, raw))
+        return out
+
+    def _remember(self, peer: tuple[str, int]) -> None:
+        peers = self._udp_peers
+        if peer in peers:
+            peers.move_to_end(peer)
+            return
+        peers[peer] = None
+        if len(peers) > MAX_UDP_PEERS:
+            peers.popitem(last=False)
+
+    def _recv_tcp(self, timeout_s: float) -> list[Received]:
+        if self._sock is None:
+            if self._peer_closed_message is not None:
+                raise LinkClosed(self._peer_closed_message)
+            start = time.monotonic()
+            if not self.accept(timeout_s):
+                return []
+            timeout_s = max(0.0, timeout_s - (time.monotonic() - start))
+        if not self._poll_in.poll(_poll_ms(timeout_s)):
+            return []
+        out: list[Received] = []
+        sock = self._sock
+        stats = self.stats
+        feed = self._parser.feed
+        loss = self._loss
+        tlog = self._tlog
+        peer = self._remote
+        read = 0
+        while read < _STREAM_BYTES_PER_RECV:
+            try:
+                chunk = sock.recv(_STREAM_CHUNK)
+            except BlockingIOError:
+                break
+            except ConnectionResetError:
+                chunk = b""
+            if not chunk:
+                self._peer_gone()
+                if out:
+                    return out  # LinkClosed on the next call: these frames are not lost
+                raise LinkClosed(self._peer_closed_message)
+            read += len(chunk)
+            stats.bytes_in += len(chunk)
+            for msg, raw in feed(chunk):
+                if loss is not None and loss.drop():
+                    stats.dropped_by_loss += 1
+                    continue
+                stats.frames_in += 1
+                if tlog is not None:
+                    tlog.write(raw)
+                out.append(Received(msg, peer, raw))
+        return out
+
+    def _peer_gone(self) -> None:
+        host, port = self._remote
+        self._peer_closed_message = f"{self.name} at {host}:{port} closed the connection"
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+
+    def accept(self, timeout_s: float) -> bool:
+        """tcpin: wait up to ``timeout_s`` for a peer; True once one is connected. After a peer
+        closed, calling accept again waits for a new one."""
+        timeout_s = _check_timeout(timeout_s, "accept")
+        if self.kind != "tcpin":
+            raise InvalidInputError(
+                f"accept() is for tcpin links; this is a {self.kind} link to {self.name}"
+            )
+        if self._closed:
+            raise LinkError(f"link to {self.name} is closed; open a new one")
+        if self._sock is not None:
+            return True
+        if not self._poll_accept.poll(_poll_ms(timeout_s)):
+            return False
+        try:
+            sock, addr = self._listen.accept()
+        except BlockingIOError:  # the connection attempt went away again
+            return False
+        self._attach(sock, addr)
+        return True
+
+    # --- closing ---------------------------------------------------------------------------
+    def close(self) -> None:
+        """Close the sockets (idempotent). The tlog is the caller's: it is not closed here."""
+        self._closed = True
+        for sock in (self._sock, self._listen):
+            if sock is not None:
+                sock.close()
+        self._sock = None
+        self._listen = None
+
+    def __enter__(self) -> Link:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"Link({self.kind}:{self.url.host}:{self.url.port}, name={self.name!r})"
