@@ -20,7 +20,12 @@ cascade that keeps to the U-state-space idea (thesis eqs. 4.14, 4.20-4.21) at ev
 
 Drag, gravity and the gyroscopic terms are cancelled by the inversion, so the linear designs are
 on the ideal double integrators (the point of the U-model: linear design, nonlinear inversion).
-Vectorised over N vehicles: every array has a leading vehicle axis.
+The control law is written once, ``cascade_kernel``: plain arithmetic on per-axis components
+and the operations of a :class:`~uautopilot.quadrotor.kernel_ops.KernelOps` namespace (in the
+style of ``dynamics.state_rates``). ``step`` runs it on Python floats for one vehicle (numpy
+calls on 3-element arrays cost far more than the arithmetic); ``step_batch`` runs it on rows of
+N vehicles (every array of the public API has a leading vehicle axis). Nothing loops over
+vehicles.
 """
 
 from __future__ import annotations
@@ -32,11 +37,20 @@ import numpy as np
 
 from uautopilot.design import LinearDesign, lqr
 from uautopilot.errors import InvalidInputError
-from uautopilot.quadrotor.allocation import Allocation, TorquePriorityAllocator
-from uautopilot.quadrotor.dynamics import ATT, POS, RATE, VEL
+from uautopilot.quadrotor.allocation import (
+    Allocation,
+    AllocationConstants,
+    TorquePriorityAllocator,
+    allocate_kernel,
+)
+from uautopilot.quadrotor.dynamics import N_STATE, PSI, thrust_axis
+from uautopilot.quadrotor.kernel_ops import ARRAY_OPS, FLOAT_OPS, KernelOps
 from uautopilot.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 from uautopilot.setpoints import PositionSetpointNed
 from uautopilot.validate import finite_array
+
+_ZERO3 = [0.0, 0.0, 0.0]
+_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -69,6 +83,11 @@ class CascadeGains:
             raise InvalidInputError(
                 f"CascadeGains.tilt_max_rad = {self.tilt_max_rad}: must be in (0, 89 deg)"
             )
+        if not (math.isfinite(self.min_up_accel_m_s2) and self.min_up_accel_m_s2 > 0.0):
+            raise InvalidInputError(
+                f"CascadeGains.min_up_accel_m_s2 = {self.min_up_accel_m_s2}: must be > 0 "
+                "(the thrust direction, hence the desired attitude, is undefined at zero thrust)"
+            )
 
 
 def _axis_design(q: tuple[float, ...], r: float, dt: float, integral: bool) -> LinearDesign:
@@ -82,8 +101,9 @@ def _axis_design(q: tuple[float, ...], r: float, dt: float, integral: bool) -> L
     return lqr(g, h, np.diag(q), np.array([[r]]), dt=dt)
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+def _wrap(angle):
+    """Wrap to [-pi, pi) (floats or rows: % is the floor modulo in Python and numpy alike)."""
+    return (angle + math.pi) % _TWO_PI - math.pi
 
 
 @dataclass(frozen=True)
@@ -108,11 +128,146 @@ class CascadeStep:
     tilt_limited: np.ndarray
 
 
+@dataclass(frozen=True, slots=True)
+class CascadeConstants:
+    """Everything ``cascade_kernel`` reads, as floats (built once per controller).
+
+    row_xy, row_z: the velocity row of the outer-loop A_d, [integral, position, velocity] ->
+    velocity error at the next sample (x and y share row_xy). row_att, row_yaw: the Euler-rate
+    row of the inner-loop A_d, [angle, Euler rate] -> Euler rate at the next sample (roll and
+    pitch share row_att). lambda1_rate: Ts / I per body axis.
+    """
+
+    ts: float
+    mass: float
+    kd_over_m: float
+    gravity: float
+    row_xy: tuple[float, float, float]
+    row_z: tuple[float, float, float]
+    row_att: tuple[float, float]
+    row_yaw: tuple[float, float]
+    inertia: tuple[float, float, float]
+    lambda1_rate: tuple[float, float, float]
+    tan_tilt_max: float
+    min_up_accel: float
+    max_accel_xy: float
+    integral_limit: float
+    allocation: AllocationConstants
+
+
+def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps):
+    """One control period of the cascade for one vehicle (floats) or N (rows), steps 1-6.
+
+    s: the 12 state components; ref: 9 components [position (3), feed-forward velocity (3),
+    feed-forward acceleration (3)] of the setpoint; integral: the 3 components of the integral
+    of the position error; yaw_d: the desired yaw. With ``FLOAT_OPS`` every component is a
+    float, with ``ARRAY_OPS`` a row of N vehicles.
+
+    Returns (v_d, a_thr, att_d, w_d, lambda0_w, wrench, allocation, tilt_limited,
+    new_integral), each a tuple of components (3, or 4 for the wrench) except
+    ``allocation``, the ``allocate_kernel`` result, and the flag. No validation: callers check
+    the inputs are finite and the wrench too (``allocate_kernel`` expects a finite one).
+    """
+    x, y, z, vx, vy, vz, phi, theta, psi, p, q, r = s
+    px_ref, py_ref, pz_ref, vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref = ref
+    ix, iy, iz = integral
+    ts = k.ts
+    mn, mx = ops.minimum, ops.maximum
+
+    # 1. outer loop: desired next velocity from the linear design (eq. 4.14, per axis)
+    ex, ey, ez = x - px_ref, y - py_ref, z - pz_ref
+    ci, cp, cv = k.row_xy
+    zi, zp, zv = k.row_z
+    vdx = vx_ref + ts * ax_ref + (ci * ix + cp * ex + cv * (vx - vx_ref))
+    vdy = vy_ref + ts * ay_ref + (ci * iy + cp * ey + cv * (vy - vy_ref))
+    vdz = vz_ref + ts * az_ref + (zi * iz + zp * ez + zv * (vz - vz_ref))
+    # 2. invert the translational rows (eq. 4.21): v(k+1) = lambda0 + (Ts) f/m, with
+    #    lambda0 = v + Ts (g e3 - (kd/m) v), so f/m = (v_d - lambda0) / Ts
+    kdm = k.kd_over_m
+    atx = (vdx - (vx + ts * (-kdm * vx))) / ts
+    aty = (vdy - (vy + ts * (-kdm * vy))) / ts
+    atz = (vdz - (vz + ts * (-kdm * vz) + ts * k.gravity)) / ts
+    # 3. tilt limit (keep the vertical part) and collective
+    up = mx(-atz, k.min_up_accel)
+    h_norm = ops.hypot(atx, aty)
+    h_max = mn(up * k.tan_tilt_max, k.max_accel_xy)
+    tilt_limited = h_norm > h_max
+    scale = ops.where(tilt_limited, h_max / mx(h_norm, 1e-12), 1.0)
+    atx, aty, atz = atx * scale, aty * scale, -up
+    sphi, cphi = ops.sin(phi), ops.cos(phi)
+    sth, cth = ops.sin(theta), ops.cos(theta)
+    spsi, cpsi = ops.sin(psi), ops.cos(psi)
+    b3x, b3y, b3z = thrust_axis(sphi, cphi, sth, cth, spsi, cpsi)
+    thrust = k.mass * mx(-(atx * b3x + aty * b3y + atz * b3z), 0.0)
+    # desired attitude: body z along -a_thr, at the desired yaw (ZYX)
+    norm = ops.sqrt(atx * atx + aty * aty + atz * atz)  # >= min_up_accel > 0
+    zdx, zdy, zdz = -atx / norm, -aty / norm, -atz / norm
+    cy, sy = ops.cos(yaw_d), ops.sin(yaw_d)
+    phi_d = ops.asin(ops.clip(-(-sy * zdx + cy * zdy), -1.0, 1.0))
+    theta_d = ops.atan2(cy * zdx + sy * zdy, zdz)
+
+    # 4. inner loop: desired next Euler rates, then body rates through (5.16)
+    tth = sth / cth
+    qs_rc = q * sphi + r * cphi
+    ra, rr = k.row_att
+    ya, yr = k.row_yaw
+    eta_x = ra * _wrap(phi - phi_d) + rr * (p + qs_rc * tth)
+    eta_y = ra * _wrap(theta - theta_d) + rr * (q * cphi - r * sphi)
+    eta_z = ya * _wrap(psi - yaw_d) + yr * (qs_rc / cth)
+    # w = W^-1 eta_dot, with W of (5.16): its rows inverted explicitly
+    p_d = eta_x - sth * eta_z
+    q_d = cphi * eta_y + sphi * cth * eta_z
+    r_d = -sphi * eta_y + cphi * cth * eta_z
+    # 5. invert the rate rows: w(k+1) = lambda0 + lambda1 tau (Euler's equation, 5.10),
+    #    lambda0 = w - Ts I^-1 (w x I w), lambda1 = Ts I^-1
+    jx, jy, jz = k.inertia
+    hx, hy, hz = p * jx, q * jy, r * jz  # I w
+    l0p = p - ts * (q * hz - r * hy) / jx
+    l0q = q - ts * (r * hx - p * hz) / jy
+    l0r = r - ts * (p * hy - q * hx) / jz
+    l1p, l1q, l1r = k.lambda1_rate
+    tau_x = (p_d - l0p) / l1p
+    tau_y = (q_d - l0q) / l1q
+    tau_z = (r_d - l0r) / l1r
+    # 6. allocation with torque priority
+    alloc = allocate_kernel(thrust, tau_x, tau_y, tau_z, k.allocation, ops)
+
+    # integral of the position error, frozen while the outer loop is saturated
+    frozen = tilt_limited | alloc[2]
+    lim = k.integral_limit
+    new_integral = (
+        ops.where(frozen, ix, ops.clip(ix + ts * ex, -lim, lim)),
+        ops.where(frozen, iy, ops.clip(iy + ts * ey, -lim, lim)),
+        ops.where(frozen, iz, ops.clip(iz + ts * ez, -lim, lim)),
+    )
+    return (
+        (vdx, vdy, vdz),
+        (atx, aty, atz),
+        (phi_d, theta_d, yaw_d),
+        (p_d, q_d, r_d),
+        (l0p, l0q, l0r),
+        (thrust, tau_x, tau_y, tau_z),
+        alloc,
+        tilt_limited,
+        new_integral,
+    )
+
+
+def _non_finite_wrench(vehicle: int) -> InvalidInputError:
+    return InvalidInputError(
+        f"cascade: the wrench requested for vehicle {vehicle} is NaN or Inf; the state or "
+        "setpoint is out of range (pitch at +/- 90 deg, or huge values): check the estimator "
+        "or the navigator feeding the controller"
+    )
+
+
 class QuadrotorCascade:
     """The cascade controller: ``step(state, setpoint, dt) -> u`` (4 squared voltages, V^2).
 
     ``params`` is what the controller believes about the vehicle (the plant may differ).
     ``n_vehicles`` > 1 runs N independent controllers at once through ``step_batch``.
+    ``last`` (a :class:`CascadeStep`, arrays with a leading vehicle axis, also for ``step``)
+    describes the latest step; it is built when first read.
     """
 
     def __init__(
@@ -130,23 +285,50 @@ class QuadrotorCascade:
         self.design_z = _axis_design(g.q_z, g.r_z, g.dt, integral=True)
         self.design_att = _axis_design(g.q_att, g.r_att, g.dt, integral=False)
         self.design_yaw = _axis_design(g.q_yaw, g.r_yaw, g.dt, integral=False)
-        # desired next velocity error row of A_d, per axis: [i, p, v] -> v_err(k+1)
-        self._row_v = np.stack(
-            [self.design_xy.A_d[2], self.design_xy.A_d[2], self.design_z.A_d[2]]
-        )
-        self._row_rate = np.stack(
-            [self.design_att.A_d[1], self.design_att.A_d[1], self.design_yaw.A_d[1]]
-        )
-        self._inertia = np.array(params.inertia_kg_m2)
-        self._kd_m = params.linear_drag_kg_s / params.mass_kg
-        self._gravity = params.gravity_m_s2
         self.allocator = TorquePriorityAllocator(params)
-        self.last: CascadeStep | None = None
+        inertia = tuple(float(i) for i in params.inertia_kg_m2)
+        self.constants = CascadeConstants(
+            ts=float(g.dt),
+            mass=float(params.mass_kg),
+            kd_over_m=params.linear_drag_kg_s / params.mass_kg,
+            gravity=float(params.gravity_m_s2),
+            # desired next velocity error: row 2 of A_d over [i, p, v]; Euler rate: row 1
+            row_xy=tuple(self.design_xy.A_d[2].tolist()),
+            row_z=tuple(self.design_z.A_d[2].tolist()),
+            row_att=tuple(self.design_att.A_d[1].tolist()),
+            row_yaw=tuple(self.design_yaw.A_d[1].tolist()),
+            inertia=inertia,
+            lambda1_rate=tuple(g.dt / i for i in inertia),
+            tan_tilt_max=math.tan(g.tilt_max_rad),
+            min_up_accel=float(g.min_up_accel_m_s2),
+            max_accel_xy=float(g.max_accel_xy_m_s2),
+            integral_limit=float(g.integral_limit_m_s),
+            allocation=self.allocator.constants,
+        )
+        self._result = None  # the latest cascade_kernel result, floats or rows
+        self._result_on_rows = False
+        self._last: CascadeStep | None = None  # built from it when ``last`` is read
         self.reset()
 
     def reset(self) -> None:
-        self._integral = np.zeros((self.n_vehicles, 3))
-        self._yaw_hold: np.ndarray | None = None
+        """Forget the integral and the held heading (``last`` stays)."""
+        self._integral = (0.0, 0.0, 0.0)  # floats after step, rows after step_batch
+        self._yaw_hold = None  # float after step, (N,) after step_batch, None: not held yet
+
+    @property
+    def last(self) -> CascadeStep | None:
+        """What the latest step did (None before the first)."""
+        if self._last is None and self._result is not None:
+            self._last = self._build_last()
+        return self._last
+
+    def _check_dt(self, dt) -> None:
+        g = self.gains
+        if abs(dt - g.dt) > 1e-9 * g.dt:
+            raise InvalidInputError(
+                f"dt = {dt} s but the cascade was designed for {g.dt} s; "
+                "run it at its design period or build CascadeGains(dt=...)"
+            )
 
     # --- single vehicle: the project's controller signature -------------------------------
 
@@ -158,114 +340,106 @@ class QuadrotorCascade:
             raise InvalidInputError(
                 f"setpoint: {type(setpoint).__name__} given, a PositionSetpointNed expected"
             )
-        x = finite_array(state, "state", (12,))
-        zero = np.zeros((1, 3))
-        vel = zero if setpoint.velocity_ned is None else setpoint.velocity_ned[None]
-        acc = zero if setpoint.acceleration_ned is None else setpoint.acceleration_ned[None]
-        yaw = None if setpoint.yaw_rad is None else np.array([setpoint.yaw_rad])
-        return self.step_batch(x[None], setpoint.position_ned[None], vel, acc, yaw, dt)[0]
+        if type(state) is np.ndarray and state.dtype == np.float64 and state.shape == (N_STATE,):
+            s = state.tolist()
+        else:
+            s = finite_array(state, "state", (N_STATE,)).tolist()
+        self._check_dt(dt)
+        vel, acc = setpoint.velocity_ned, setpoint.acceleration_ned
+        ref = (
+            setpoint.position_ned.tolist()
+            + (_ZERO3 if vel is None else vel.tolist())
+            + (_ZERO3 if acc is None else acc.tolist())
+        )
+        # one finiteness sweep over every float (the setpoint checked itself when built, but
+        # its arrays can be written to since)
+        if not math.isfinite(sum(s) + sum(ref)):
+            self._refuse_non_finite(state, setpoint)
+        if setpoint.yaw_rad is None:
+            if self._yaw_hold is None:
+                self._yaw_hold = s[PSI]
+            yaw_d = self._yaw_hold
+            if type(yaw_d) is not float:  # held by step_batch on this one vehicle
+                yaw_d = self._yaw_hold = float(np.ravel(yaw_d)[0])
+        else:
+            yaw_d = self._yaw_hold = setpoint.yaw_rad
+        integral = self._integral
+        if type(integral[0]) is not float:  # rows of one vehicle, from step_batch
+            integral = tuple(float(np.ravel(c)[0]) for c in integral)
+        result = cascade_kernel(s, ref, integral, yaw_d, self.constants, FLOAT_OPS)
+        thrust, tau_x, tau_y, tau_z = result[5]
+        if not math.isfinite(thrust + tau_x + tau_y + tau_z):
+            raise _non_finite_wrench(0)
+        self._integral = result[8]
+        self._result, self._result_on_rows, self._last = result, False, None
+        return np.array(result[6][1])
+
+    @staticmethod
+    def _refuse_non_finite(state, setpoint: PositionSetpointNed) -> None:
+        """Raise the error that names the non-finite input (the sum may also just overflow)."""
+        finite_array(state, "state", (N_STATE,))
+        for name in ("position_ned", "velocity_ned", "acceleration_ned"):
+            value = getattr(setpoint, name)
+            if value is not None:
+                finite_array(value, f"setpoint {name}", (3,))
 
     # --- N vehicles -------------------------------------------------------------------------
 
     def step_batch(self, states, position_ned, velocity_ned, acceleration_ned, yaw_rad, dt):
         """states (N, 12); references (N, 3); yaw_rad (N,) or None (hold); returns u (N, 4)."""
-        g = self.gains
-        if abs(dt - g.dt) > 1e-9 * g.dt:
-            raise InvalidInputError(
-                f"dt = {dt} s but the cascade was designed for {g.dt} s; "
-                "run it at its design period or build CascadeGains(dt=...)"
-            )
-        x = finite_array(states, "state", (self.n_vehicles, 12))
-        p_ref = finite_array(position_ned, "setpoint position_ned", (self.n_vehicles, 3))
-        v_ref = finite_array(velocity_ned, "setpoint velocity_ned", (self.n_vehicles, 3))
-        a_ref = finite_array(acceleration_ned, "setpoint acceleration_ned", (self.n_vehicles, 3))
-        att = x[:, ATT]
+        self._check_dt(dt)
+        n = self.n_vehicles
+        x = finite_array(states, "state", (n, N_STATE))
+        p_ref = finite_array(position_ned, "setpoint position_ned", (n, 3))
+        v_ref = finite_array(velocity_ned, "setpoint velocity_ned", (n, 3))
+        a_ref = finite_array(acceleration_ned, "setpoint acceleration_ned", (n, 3))
+        s = np.ascontiguousarray(x.T)  # (12, N): one contiguous row per component
+        ref = np.concatenate([p_ref.T, v_ref.T, a_ref.T])  # (9, N)
         if yaw_rad is None:
             if self._yaw_hold is None:
-                self._yaw_hold = att[:, 2].copy()
-            yaw_d = self._yaw_hold
+                self._yaw_hold = s[PSI].copy()
+            yaw_d = np.broadcast_to(self._yaw_hold, (n,))  # a float if held by step
         else:
-            yaw_d = finite_array(yaw_rad, "setpoint yaw_rad", (self.n_vehicles,))
-            self._yaw_hold = yaw_d.copy()
-        ts = g.dt
+            # a copy: the step record refers to it, and the caller may reuse its array
+            yaw_d = self._yaw_hold = finite_array(yaw_rad, "setpoint yaw_rad", (n,)).copy()
+        with np.errstate(over="ignore", invalid="ignore"):  # a non-finite wrench is refused
+            result = cascade_kernel(s, ref, self._integral, yaw_d, self.constants, ARRAY_OPS)
+        thrust, tau_x, tau_y, tau_z = result[5]
+        bad = ~np.isfinite(thrust + tau_x + tau_y + tau_z)
+        if bad.any():
+            raise _non_finite_wrench(int(np.argmax(bad)))
+        self._integral = result[8]
+        self._result, self._result_on_rows, self._last = result, True, None
+        return np.stack(result[6][1], axis=1)
 
-        # 1. outer loop: desired next velocity from the linear design (eq. 4.14, per axis)
-        e_p = x[:, POS] - p_ref
-        e_v = x[:, VEL] - v_ref
-        e_v_next = (
-            self._row_v[:, 0] * self._integral + self._row_v[:, 1] * e_p + self._row_v[:, 2] * e_v
-        )
-        v_d = v_ref + ts * a_ref + e_v_next
-        # 2. invert the translational rows (eq. 4.21): f/m = (v_d - lambda0) / (Ts)
-        v = x[:, VEL]
-        lambda0_v = v + ts * (-self._kd_m * v)
-        lambda0_v[:, 2] += ts * self._gravity
-        a_thr = (v_d - lambda0_v) / ts  # thrust acceleration, NED
-        # 3. tilt limit (keep the vertical part) and collective
-        up = np.maximum(-a_thr[:, 2], g.min_up_accel_m_s2)
-        horiz = a_thr[:, :2]
-        h_norm = np.hypot(horiz[:, 0], horiz[:, 1])
-        h_max = np.minimum(up * math.tan(g.tilt_max_rad), g.max_accel_xy_m_s2)
-        tilt_limited = h_norm > h_max
-        scale = np.where(tilt_limited, h_max / np.maximum(h_norm, 1e-12), 1.0)
-        a_thr = np.column_stack([horiz * scale[:, None], -up])
-        sphi, cphi = np.sin(att[:, 0]), np.cos(att[:, 0])
-        sth, cth = np.sin(att[:, 1]), np.cos(att[:, 1])
-        spsi, cpsi = np.sin(att[:, 2]), np.cos(att[:, 2])
-        b3 = np.column_stack(
-            [cpsi * sth * cphi + spsi * sphi, spsi * sth * cphi - cpsi * sphi, cth * cphi]
-        )
-        thrust = self.params.mass_kg * np.maximum(-(a_thr * b3).sum(axis=1), 0.0)
-        # desired attitude: body z along -a_thr, at the desired yaw (ZYX)
-        z_d = -a_thr / np.linalg.norm(a_thr, axis=1)[:, None]
-        cy, sy = np.cos(yaw_d), np.sin(yaw_d)
-        zx = cy * z_d[:, 0] + sy * z_d[:, 1]
-        zy = -sy * z_d[:, 0] + cy * z_d[:, 1]
-        phi_d = np.arcsin(np.clip(-zy, -1.0, 1.0))
-        theta_d = np.arctan2(zx, z_d[:, 2])
-        att_d = np.column_stack([phi_d, theta_d, yaw_d])
+    # --- the step record --------------------------------------------------------------------
 
-        # 4. inner loop: desired next Euler rates, then body rates through (5.16)
-        w = x[:, RATE]
-        tth = sth / cth
-        euler_rate = np.column_stack(
-            [
-                w[:, 0] + (w[:, 1] * sphi + w[:, 2] * cphi) * tth,
-                w[:, 1] * cphi - w[:, 2] * sphi,
-                (w[:, 1] * sphi + w[:, 2] * cphi) / cth,
-            ]
-        )
-        e_att = _wrap(att - att_d)
-        eta_rate_d = self._row_rate[:, 0] * e_att + self._row_rate[:, 1] * euler_rate
-        # w = W^-1 eta_dot, with W of (5.16): invert its rows explicitly
-        p_d = eta_rate_d[:, 0] - sth * eta_rate_d[:, 2]
-        q_d = cphi * eta_rate_d[:, 1] + sphi * cth * eta_rate_d[:, 2]
-        r_d = -sphi * eta_rate_d[:, 1] + cphi * cth * eta_rate_d[:, 2]
-        w_d = np.column_stack([p_d, q_d, r_d])
-        # 5. invert the rate rows: w(k+1) = lambda0 + lambda1 tau (Euler's equation, 5.10)
-        inertia = self._inertia
-        iw = w * inertia
-        gyro = np.cross(w, iw)  # w x I w
-        lambda0_w = w - ts * gyro / inertia
-        lambda1_w = np.broadcast_to(ts / inertia, w.shape)
-        tau = (w_d - lambda0_w) / lambda1_w
-        # 6. allocation with torque priority
-        wrench = np.column_stack([thrust, tau])
-        alloc = self.allocator.allocate(wrench)
+    def _build_last(self) -> CascadeStep:
+        v_d, a_thr, att_d, w_d, l0_w, wrench, alloc, tilt, _ = self._result
+        u_request, u, saturated, rp_scale, yaw_scale, shifted = alloc
+        on_rows = self._result_on_rows
 
-        # integral of the position error, frozen while the outer loop is saturated
-        frozen = (tilt_limited | alloc.saturated)[:, None]
-        new_int = np.clip(self._integral + ts * e_p, -g.integral_limit_m_s, g.integral_limit_m_s)
-        self._integral = np.where(frozen, self._integral, new_int)
-        self.last = CascadeStep(
-            v_desired=v_d,
-            thrust_accel=a_thr,
-            attitude_desired=att_d,
-            rate_desired=w_d,
-            lambda0_rate=lambda0_w,
-            lambda1_rate=np.array(lambda1_w),
-            wrench=wrench,
-            allocation=alloc,
-            tilt_limited=tilt_limited,
+        def rows(components) -> np.ndarray:  # (N, k) from k components
+            return np.stack(components, axis=1) if on_rows else np.array([components])
+
+        def flags(value, dtype) -> np.ndarray:  # (N,)
+            return np.array(value if on_rows else [value], dtype=dtype)
+
+        return CascadeStep(
+            v_desired=rows(v_d),
+            thrust_accel=rows(a_thr),
+            attitude_desired=rows(att_d),
+            rate_desired=rows(w_d),
+            lambda0_rate=rows(l0_w),
+            lambda1_rate=np.tile(self.constants.lambda1_rate, (self.n_vehicles, 1)),
+            wrench=rows(wrench),
+            allocation=Allocation(
+                u_request=rows(u_request),
+                u=rows(u),
+                saturated=flags(saturated, bool),
+                rp_scale=flags(rp_scale, float),
+                yaw_scale=flags(yaw_scale, float),
+                thrust_shifted=flags(shifted, bool),
+            ),
+            tilt_limited=flags(tilt, bool),
         )
-        return alloc.u
