@@ -75,9 +75,7 @@ import struct
 
 import numpy as np
 
-# TEMPORARY until mavlink_bridge/link.py lands: then `from mavlink_bridge.link import mavlink`
-from pymavlink.dialects.v20 import common as mavlink
-
+from mavlink_bridge.link import mavlink
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission import HomePosition, geodetic_to_ned
 
