@@ -1,0 +1,252 @@
+"""The autopilot's side of the simulator link: receive each step's state, send the motors.
+
+``SimulatorLink`` connects over TCP to the simulator (``sim.server``, or any simulator speaking
+the PX4 simulator API on 4560), and in lockstep:
+
+    step = link.receive_state()          # blocks until the next step's state arrives
+    u = ...controller...
+    link.send_actuators(u, step.time_usec, armed)
+
+State source: ODOMETRY (``source="odometry"``, the default: float32 pose and velocity, the
+precise source, ``hil_codec.measure`` reproduces it in process), or HIL_STATE_QUATERNION
+(``source="hil_state"`` with a ``home``: for simulators that send no ODOMETRY; position
+quantised to ~1 cm). A step is complete when its state message arrives (our server sends it
+last in the step); the HIL_SENSOR / HIL_GPS / HIL_STATE_QUATERNION with the same time_usec that
+came before it are handed over with it. State messages that do not advance time_usec
+(duplicates, stale repeats) are ignored.
+
+A simulator that sends no new state for ``timeout_s`` (wall time), or closes the connection,
+raises ``SimulatorLinkError`` naming it. The link uses system id 1 / component id 1
+(MAV_COMP_ID_AUTOPILOT1): it is the autopilot of the simulated vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavlink_bridge import hil_codec
+from mavlink_bridge.link import Link, LinkClosed, LinkError, mavlink
+from uautopilot.errors import InvalidInputError
+from uautopilot.mission import HomePosition
+
+DEFAULT_URL = "tcp:127.0.0.1:4560"
+AUTOPILOT_SYSTEM_ID = 1
+AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1  # 1
+_CONNECT_RETRY_S = 0.1
+
+
+class SimulatorLinkError(ConnectionError):
+    """The simulator cannot be reached, stopped sending, or closed the link.
+
+    ``reason``: "connect", "timeout", "closed", "bad_state".
+    """
+
+    def __init__(self, message: str, reason: str):
+        super().__init__(message)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class SimulatorStep:
+    """One step's state from the simulator.
+
+    time_usec: simulation time of the state (the stamp to answer with); state: (12,) NED / FRD
+    (``hil_codec`` layout); hil_state, sensor, gps: that step's HIL_STATE_QUATERNION,
+    HIL_SENSOR and HIL_GPS messages (None if not sent this step; HIL_GPS comes at 10 Hz).
+    """
+
+    time_usec: int
+    state: np.ndarray
+    hil_state: object | None
+    sensor: object | None
+    gps: object | None
+
+    @property
+    def time_s(self) -> float:
+        return self.time_usec * 1e-6
+
+
+class SimulatorLink:
+    """The autopilot's lockstep link to the simulator (see the module docstring).
+
+    url: "tcp:HOST:PORT" of the simulator; timeout_s: wall time to wait for a step's state;
+    connect_timeout_s: how long ``connect`` keeps retrying a refused connection;
+    source: "odometry" or "hil_state" (needs ``home``); tlog: a TlogWriter for both directions.
+    """
+
+    def __init__(
+        self,
+        url: str = DEFAULT_URL,
+        timeout_s: float = 2.0,
+        *,
+        connect_timeout_s: float = 10.0,
+        source: str = "odometry",
+        home: HomePosition | None = None,
+        tlog=None,
+    ) -> None:
+        if not isinstance(url, str) or not url.startswith("tcp:"):
+            raise InvalidInputError(
+                f"simulator url {url!r}: give tcp:HOST:PORT (the simulator listens, e.g. "
+                f"{DEFAULT_URL})"
+            )
+        for value, name in ((timeout_s, "timeout_s"), (connect_timeout_s, "connect_timeout_s")):
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not (math.isfinite(value) and value > 0)
+            ):
+                raise InvalidInputError(f"{name} = {value!r}: give a finite number of s > 0")
+        if source not in ("odometry", "hil_state"):
+            raise InvalidInputError(f"source = {source!r}: 'odometry' or 'hil_state'")
+        if source == "hil_state" and not isinstance(home, HomePosition):
+            raise InvalidInputError(
+                "source = 'hil_state' needs home=HomePosition(...): HIL_STATE_QUATERNION is "
+                "geodetic and the state is NED from home"
+            )
+        self.url = url
+        self.timeout_s = float(timeout_s)
+        self.connect_timeout_s = float(connect_timeout_s)
+        self.source = source
+        self.home = home
+        self._tlog = tlog
+        self._state_type = "ODOMETRY" if source == "odometry" else "HIL_STATE_QUATERNION"
+        self._link: Link | None = None
+        self._pending: deque = deque()
+        self._last_time: int | None = None
+        self._step_msgs: dict[str, object] = {}
+        self.ignored_duplicates = 0
+        hostport = url.removeprefix("tcp:").removeprefix("//")
+        self.name = f"simulator at {hostport}"
+
+    # --- connection -----------------------------------------------------------------------
+
+    def connect(self) -> None:
+        """Connect, retrying a refused connection for ``connect_timeout_s``."""
+        if self._link is not None:
+            return
+        deadline = time.monotonic() + self.connect_timeout_s
+        while True:
+            try:
+                self._link = Link.open(
+                    self.url,
+                    system_id=AUTOPILOT_SYSTEM_ID,
+                    component_id=AUTOPILOT_COMPONENT_ID,
+                    tlog=self._tlog,
+                    name="simulator",
+                    connect_timeout_s=max(0.1, min(2.0, self.connect_timeout_s)),
+                    send_timeout_s=self.timeout_s,
+                )
+                return
+            except LinkError as exc:
+                if time.monotonic() + _CONNECT_RETRY_S >= deadline:
+                    raise SimulatorLinkError(
+                        f"no {self.name} after {self.connect_timeout_s} s of retries ({exc}); "
+                        "start `uautopilot sim` first",
+                        "connect",
+                    ) from exc
+                time.sleep(_CONNECT_RETRY_S)
+
+    def close(self) -> None:
+        if self._link is not None:
+            self._link.close()
+            self._link = None
+
+    def __enter__(self) -> SimulatorLink:
+        self.connect()
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close()
+
+    @property
+    def link(self) -> Link:
+        """The underlying Link (stats, local address)."""
+        if self._link is None:
+            raise SimulatorLinkError(f"not connected to the {self.name}; call connect()", "connect")
+        return self._link
+
+    # --- lockstep -------------------------------------------------------------------------
+
+    def receive_state(self) -> SimulatorStep:
+        """Block until the next step's state arrives (SimulatorLinkError after timeout_s)."""
+        link = self.link
+        deadline = time.monotonic() + self.timeout_s
+        pending = self._pending
+        while True:
+            while pending:
+                step = self._take(pending.popleft().msg)
+                if step is not None:
+                    return step
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                raise SimulatorLinkError(
+                    f"{self.name} sent no state ({self._state_type}) for {self.timeout_s} s"
+                    f"{self._since()}; is `uautopilot sim` running?",
+                    "timeout",
+                )
+            try:
+                pending.extend(link.recv(remaining))
+            except LinkClosed as exc:
+                raise SimulatorLinkError(
+                    f"{self.name} closed the connection{self._since()}", "closed"
+                ) from exc
+
+    def _since(self) -> str:
+        if self._last_time is None:
+            return " (no state received yet)"
+        return f" (last state at sim time {self._last_time * 1e-6:.3f} s)"
+
+    def _take(self, msg) -> SimulatorStep | None:
+        kind = msg.get_type()
+        if kind not in ("ODOMETRY", "HIL_STATE_QUATERNION", "HIL_SENSOR", "HIL_GPS"):
+            return None
+        t = msg.time_usec
+        last = self._last_time
+        if last is not None and t <= last:
+            self.ignored_duplicates += 1
+            return None
+        if kind != self._state_type:
+            self._step_msgs[kind] = msg
+            return None
+        try:
+            if kind == "ODOMETRY":
+                state = hil_codec.decode_state(msg)
+            else:
+                state = hil_codec.decode_state_from_hil_state(msg, self.home)
+        except InvalidInputError as exc:
+            raise SimulatorLinkError(
+                f"{self.name} sent an unusable state at time_usec {t}: {exc}", "bad_state"
+            ) from exc
+        if kind == "HIL_STATE_QUATERNION":
+            self._step_msgs[kind] = msg
+        same = {k: m for k, m in self._step_msgs.items() if m.time_usec == t}
+        self._step_msgs = {}
+        self._last_time = t
+        return SimulatorStep(
+            time_usec=t,
+            state=state,
+            hil_state=same.get("HIL_STATE_QUATERNION"),
+            sensor=same.get("HIL_SENSOR"),
+            gps=same.get("HIL_GPS"),
+        )
+
+    def send_actuators(self, u_v2, time_usec: int, armed: bool) -> None:
+        """Send HIL_ACTUATOR_CONTROLS (lockstep) answering the state stamped ``time_usec``."""
+        msg = hil_codec.encode_actuators(u_v2, time_usec, armed)
+        try:
+            self.link.send(msg)
+        except LinkClosed as exc:
+            raise SimulatorLinkError(
+                f"{self.name} closed the connection{self._since()}", "closed"
+            ) from exc
+        except LinkError as exc:
+            raise SimulatorLinkError(
+                f"{self.name} stopped reading for {self.timeout_s} s{self._since()}; is it "
+                "stalled?",
+                "timeout",
+            ) from exc

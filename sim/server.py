@@ -1,0 +1,557 @@
+"""The lockstep simulator server: a vehicle plant served over MAVLink, PX4 simulator-API style.
+
+The simulator listens on TCP (127.0.0.1:4560 by default, the PX4 convention) and accepts one
+autopilot. Then, each control step k (sim time t_k = k dt, time_usec = k * dt_usec):
+
+    send HIL_SENSOR (+ HIL_GPS at 10 Hz), HIL_STATE_QUATERNION, ODOMETRY for the state x_k
+    wait for the HIL_ACTUATOR_CONTROLS answering it (LOCKSTEP flag, time_usec >= t_k)
+    x_{k+1} = plant.step(x_k, u_k, dt)      (the plant's own substeps)
+
+The first state goes out right after the autopilot connects, without waiting for anything (no
+start-up deadlock). ``speed_factor=None`` runs the lockstep as fast as both sides can;
+``speed_factor=s`` paces it so sim time runs s times wall time (still lockstep: it only adds
+sleeps). The ground truth stays here: the autopilot sees only the messages (``hil_codec``
+documents every field and the actuator mapping).
+
+An autopilot that sends no usable HIL_ACTUATOR_CONTROLS for ``timeout_s`` (wall time), or that
+closes the connection, ends the run with an ``AutopilotLinkError`` naming it. Actuator messages
+without the LOCKSTEP flag, or answering an earlier step (time_usec < t_k), are ignored and
+counted (the timeout message says so).
+
+Ids: the simulator's frames carry system id 1 (the vehicle it simulates, as PX4's simulators
+do) and component id 200 (MAV_COMP_ID_IMU: the simulator plays the vehicle's sensors). The
+autopilot uses 1/1 (MAV_COMP_ID_AUTOPILOT1) on this link.
+
+A vehicle is served through the small ``SimVehicle`` interface (plant step, landed, the
+messages of a state, the command of an actuator message), so the F-16 can be served the same way
+with its own codec; ``QuadrotorVehicle`` serves ``sim.quadrotor.QuadrotorSim``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from mavlink_bridge import hil_codec
+from mavlink_bridge.link import Link, LinkClosed, LinkError, mavlink
+from sim.quadrotor import QuadrotorSim
+from uautopilot.errors import InvalidInputError
+from uautopilot.mission import HomePosition
+from uautopilot.quadrotor.params import THESIS_QUADROTOR
+
+SIMULATOR_SYSTEM_ID = 1
+SIMULATOR_COMPONENT_ID = mavlink.MAV_COMP_ID_IMU  # 200
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 4560
+DEFAULT_DT_S = 0.004  # 250 Hz control
+DEFAULT_SUBSTEPS = 4  # 1 kHz physics
+DEFAULT_TIMEOUT_S = 2.0
+#: PX4 SITL's default home (Zurich), used when no home is given
+DEFAULT_HOME = HomePosition(47.397742, 8.545594, 488.0)
+
+_GPS_PERIOD_USEC = round(1e6 / hil_codec.GPS_RATE_HZ)
+
+
+class AutopilotLinkError(ConnectionError):
+    """The autopilot stopped answering, closed the link, or sent an unusable command.
+
+    ``reason``: "timeout", "closed", "bad_command", "no_autopilot". ``sim_time_s``: where the
+    run stopped.
+    """
+
+    def __init__(self, message: str, reason: str, sim_time_s: float):
+        super().__init__(message)
+        self.reason = reason
+        self.sim_time_s = sim_time_s
+
+
+class SimVehicle(Protocol):
+    """What the server needs of a vehicle: its plant and its wire codec."""
+
+    n_command: int
+
+    def initial_state(self) -> np.ndarray:
+        """The state at time 0."""
+        ...
+
+    def step(self, state: np.ndarray, command: np.ndarray, dt: float) -> np.ndarray:
+        """Advance the plant by one control period (the project's vehicle-model signature)."""
+        ...
+
+    @property
+    def landed(self) -> bool:
+        """Resting on the ground after the last step."""
+        ...
+
+    def state_messages(
+        self, time_usec: int, state: np.ndarray, previous: np.ndarray | None, dt: float, gps: bool
+    ) -> list:
+        """The messages of one step, in send order (the last closes the step). ``previous``:
+        the state one step earlier (None at time 0), for accelerations; ``gps``: a GPS fix is
+        due this step."""
+        ...
+
+    def command_from(self, msg) -> np.ndarray:
+        """The plant command of a HIL_ACTUATOR_CONTROLS (InvalidInputError if unusable)."""
+        ...
+
+
+class QuadrotorVehicle:
+    """``QuadrotorSim`` (one vehicle, ground at z = 0 by default) with the HIL codec.
+
+    plant: a QuadrotorSim with n_vehicles = 1 (default: thesis parameters, 4 substeps, ground
+        at 0); initial_state: (12,) or None (at rest on the ground at home); home: the origin
+        of the NED frame for lat/lon/alt.
+    The accelerometer reads the specific force of the average acceleration over the last step
+    (finite difference of the velocity; zero at time 0), airspeeds use the plant's wind.
+    """
+
+    n_command = 4
+
+    def __init__(
+        self,
+        plant: QuadrotorSim | None = None,
+        *,
+        initial_state=None,
+        home: HomePosition = DEFAULT_HOME,
+    ) -> None:
+        if plant is None:
+            plant = QuadrotorSim(THESIS_QUADROTOR, substeps=DEFAULT_SUBSTEPS, ground_z_m=0.0)
+        if not isinstance(plant, QuadrotorSim) or plant.n_vehicles != 1:
+            raise InvalidInputError("plant: give a QuadrotorSim with n_vehicles = 1")
+        if not isinstance(home, HomePosition):
+            raise InvalidInputError(f"home: {type(home).__name__} given, a HomePosition expected")
+        x0 = np.zeros(12) if initial_state is None else np.array(initial_state, dtype=float)
+        if x0.shape != (12,) or not np.all(np.isfinite(x0)):
+            raise InvalidInputError(
+                f"initial_state: shape {x0.shape} given; a finite (12,) state is expected"
+            )
+        self.plant = plant
+        self.home = home
+        self._x0 = x0
+        self._g = plant.params.gravity_m_s2
+
+    def initial_state(self) -> np.ndarray:
+        return self._x0.copy()
+
+    def step(self, state, command, dt: float) -> np.ndarray:
+        return self.plant.step(state, command, dt)
+
+    @property
+    def landed(self) -> bool:
+        return bool(self.plant.landed[0])
+
+    def state_messages(self, time_usec, state, previous, dt, gps) -> list:
+        if previous is None:
+            accel = (0.0, 0.0, 0.0)
+        else:
+            accel = tuple(((state[3:6] - previous[3:6]) / dt).tolist())
+        airspeed = None  # still air: the ground speed
+        if self.plant.wind is not None:
+            airspeed = float(math.dist(state[3:6], self.plant.wind_ned_mps[0]))
+        out = [
+            hil_codec.encode_hil_sensor(
+                time_usec, state, self.home, accel, gravity_m_s2=self._g, airspeed_mps=airspeed
+            )
+        ]
+        if gps:
+            out.append(hil_codec.encode_hil_gps(time_usec, state, self.home))
+        out.append(
+            hil_codec.encode_hil_state_quaternion(
+                time_usec, state, self.home, accel, gravity_m_s2=self._g, airspeed_mps=airspeed
+            )
+        )
+        out.append(hil_codec.encode_odometry(time_usec, state))
+        return out
+
+    def command_from(self, msg) -> np.ndarray:
+        return hil_codec.decode_actuators(msg)
+
+
+@dataclass(frozen=True)
+class SimRecord:
+    """What the server simulated: K steps.
+
+    time_usec (K+1,): the stamp of each state sent; states (K+1, n): the state sent at each
+    stamp (states[0] the initial one); commands (K, m): the command applied from stamp k to
+    k+1; armed (K,): the SAFETY_ARMED bit of that command.
+    """
+
+    time_usec: np.ndarray
+    states: np.ndarray
+    commands: np.ndarray
+    armed: np.ndarray
+
+    @property
+    def t(self) -> np.ndarray:
+        """(K+1,) sim time of each state, s."""
+        return self.time_usec * 1e-6
+
+    @property
+    def steps(self) -> int:
+        return len(self.commands)
+
+
+def _positive(value, name: str, allow_none: bool = False) -> float | None:
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise InvalidInputError(f"{name} = {value!r}: give a finite number > 0")
+    if value <= 0:
+        raise InvalidInputError(f"{name} = {value!r}: must be > 0")
+    return float(value)
+
+
+class SimulatorServer:
+    """Serve one vehicle to one autopilot over TCP in lockstep (see the module docstring).
+
+    vehicle: a SimVehicle (default: the thesis quadrotor on the ground at home).
+    dt: control period (s), a whole number of microseconds (default 0.004: 250 Hz).
+    speed_factor: None = as fast as possible; s > 0 = sim time runs s x wall time.
+    timeout_s: wall time without a usable HIL_ACTUATOR_CONTROLS before giving up.
+    duration_s: stop after this much sim time (None: run until the autopilot leaves).
+    port 0 picks a free port (``address`` tells which, after ``open``).
+    """
+
+    def __init__(
+        self,
+        vehicle: SimVehicle | None = None,
+        *,
+        host: str = DEFAULT_HOST,
+        port: int = DEFAULT_PORT,
+        dt: float = DEFAULT_DT_S,
+        speed_factor: float | None = None,
+        timeout_s: float = DEFAULT_TIMEOUT_S,
+        duration_s: float | None = None,
+        tlog=None,
+    ) -> None:
+        self.vehicle = vehicle if vehicle is not None else QuadrotorVehicle()
+        self.host = host
+        self.port = port
+        self.dt = _positive(dt, "dt")
+        self.dt_usec = round(self.dt * 1e6)
+        if abs(self.dt * 1e6 - self.dt_usec) > 1e-6 or self.dt_usec < 1:
+            raise InvalidInputError(
+                f"dt = {dt} s: must be a whole number of microseconds (e.g. 0.004 for 250 Hz) "
+                "so that time_usec = k * dt exactly"
+            )
+        self.speed_factor = _positive(speed_factor, "speed_factor", allow_none=True)
+        self.timeout_s = _positive(timeout_s, "timeout_s")
+        self.duration_s = _positive(duration_s, "duration_s", allow_none=True)
+        self._tlog = tlog
+        self._link: Link | None = None
+        self._peer: tuple[str, int] | None = None
+        self._times: list[int] = []
+        self._states: list[np.ndarray] = []
+        self._commands: list[np.ndarray] = []
+        self._armed: list[bool] = []
+        self.ignored_not_lockstep = 0
+        self.ignored_stale = 0
+        self.wall_time_s = 0.0  # of the last run's stepping loop
+
+    # --- connection -----------------------------------------------------------------------
+
+    def open(self) -> tuple[str, int]:
+        """Listen (idempotent); return the (host, port) listened on."""
+        if self._link is None:
+            self._link = Link.open(
+                f"tcpin:{self.host}:{self.port}",
+                system_id=SIMULATOR_SYSTEM_ID,
+                component_id=SIMULATOR_COMPONENT_ID,
+                tlog=self._tlog,
+                name="autopilot",
+                send_timeout_s=self.timeout_s,
+            )
+        return self.address
+
+    @property
+    def address(self) -> tuple[str, int]:
+        if self._link is None:
+            raise LinkError("the simulator server is not open; call open() first")
+        return self._link.local_address
+
+    def accept(self, timeout_s: float | None = None) -> tuple[str, int]:
+        """Wait for the autopilot (forever if timeout_s is None); return its address."""
+        self.open()
+        link = self._link
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            wait = 0.5 if deadline is None else max(0.0, min(0.5, deadline - time.monotonic()))
+            if link.accept(wait):
+                self._peer = link.peers[0]
+                return self._peer
+            if deadline is not None and time.monotonic() >= deadline:
+                host, port = self.address
+                raise AutopilotLinkError(
+                    f"no autopilot connected to the simulator at {host}:{port} within "
+                    f"{timeout_s} s; start `uautopilot run`",
+                    "no_autopilot",
+                    0.0,
+                )
+
+    def close(self) -> None:
+        if self._link is not None:
+            self._link.close()
+            self._link = None
+
+    def __enter__(self) -> SimulatorServer:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close()
+
+    # --- the loop -------------------------------------------------------------------------
+
+    @property
+    def peer_name(self) -> str:
+        if self._peer is None:
+            return "autopilot"
+        return f"autopilot at {self._peer[0]}:{self._peer[1]}"
+
+    def run(self, accept_timeout_s: float | None = None) -> SimRecord:
+        """Accept the autopilot and run the lockstep loop until ``duration_s`` of sim time
+        (returns the record) or an AutopilotLinkError (the record so far stays in ``record``).
+        """
+        if self._peer is None:
+            self.accept(accept_timeout_s)
+        vehicle = self.vehicle
+        link = self._link
+        dt, dt_usec = self.dt, self.dt_usec
+        n_steps = None if self.duration_s is None else round(self.duration_s / dt)
+        x = vehicle.initial_state()
+        previous = None
+        next_gps = 0
+        speed = self.speed_factor
+        self._times, self._states, self._commands, self._armed = [], [], [], []
+        wall0 = time.perf_counter()
+        k = 0
+        try:
+            while True:
+                t_usec = k * dt_usec
+                if speed is not None:
+                    lag = wall0 + k * dt / speed - time.perf_counter()
+                    if lag > 0.0:
+                        time.sleep(lag)
+                gps = t_usec >= next_gps
+                if gps:
+                    next_gps += _GPS_PERIOD_USEC
+                self._times.append(t_usec)
+                self._states.append(x)
+                last = n_steps is not None and k >= n_steps
+                try:
+                    for msg in vehicle.state_messages(t_usec, x, previous, dt, gps):
+                        self._send(link, msg, t_usec)
+                except AutopilotLinkError as exc:
+                    if not (last and exc.reason == "closed"):
+                        raise
+                    # the run is complete; an autopilot gone before the final state is fine
+                if last:
+                    break
+                u, armed = self._wait_actuators(link, t_usec)
+                previous = x
+                x = vehicle.step(x, u, dt)
+                self._commands.append(u)
+                self._armed.append(armed)
+                k += 1
+        finally:
+            self.wall_time_s = time.perf_counter() - wall0
+        return self.record
+
+    def _send(self, link: Link, msg, t_usec: int) -> None:
+        try:
+            link.send(msg)
+        except LinkClosed as exc:
+            raise AutopilotLinkError(
+                f"{self.peer_name} closed the connection (at sim time {t_usec * 1e-6:.3f} s)",
+                "closed",
+                t_usec * 1e-6,
+            ) from exc
+        except LinkError as exc:
+            raise AutopilotLinkError(
+                f"{self.peer_name} stopped reading the simulator's messages for "
+                f"{self.timeout_s} s (at sim time {t_usec * 1e-6:.3f} s); is `uautopilot run` "
+                "running?",
+                "timeout",
+                t_usec * 1e-6,
+            ) from exc
+
+    def _wait_actuators(self, link: Link, t_usec: int) -> tuple[np.ndarray, bool]:
+        deadline = time.monotonic() + self.timeout_s
+        vehicle = self.vehicle
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                raise AutopilotLinkError(self._timeout_message(t_usec), "timeout", t_usec * 1e-6)
+            try:
+                received = link.recv(remaining)
+            except LinkClosed as exc:
+                raise AutopilotLinkError(
+                    f"{self.peer_name} closed the connection (at sim time "
+                    f"{t_usec * 1e-6:.3f} s, waiting for HIL_ACTUATOR_CONTROLS)",
+                    "closed",
+                    t_usec * 1e-6,
+                ) from exc
+            for r in received:
+                msg = r.msg
+                if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
+                    continue
+                if not hil_codec.is_lockstep(msg):
+                    self.ignored_not_lockstep += 1
+                    continue
+                if msg.time_usec < t_usec:
+                    self.ignored_stale += 1
+                    continue
+                try:
+                    u = vehicle.command_from(msg)
+                except InvalidInputError as exc:
+                    raise AutopilotLinkError(
+                        f"{self.peer_name} sent an unusable command at sim time "
+                        f"{t_usec * 1e-6:.3f} s: {exc}",
+                        "bad_command",
+                        t_usec * 1e-6,
+                    ) from exc
+                return u, hil_codec.is_armed(msg)
+
+    def _timeout_message(self, t_usec: int) -> str:
+        text = (
+            f"{self.peer_name} sent no HIL_ACTUATOR_CONTROLS for {self.timeout_s} s "
+            f"(at sim time {t_usec * 1e-6:.3f} s); is `uautopilot run` running?"
+        )
+        notes = []
+        if self.ignored_not_lockstep:
+            notes.append(f"{self.ignored_not_lockstep} without the LOCKSTEP flag")
+        if self.ignored_stale:
+            notes.append(f"{self.ignored_stale} for earlier steps")
+        if notes:
+            text += " (ignored: " + ", ".join(notes) + ")"
+        return text
+
+    @property
+    def record(self) -> SimRecord:
+        """The trajectory so far (also after an error)."""
+        n_state = len(self._states[0]) if self._states else 0
+        n_cmd = self.vehicle.n_command
+        return SimRecord(
+            time_usec=np.array(self._times, dtype=np.int64),
+            states=np.array(self._states).reshape(-1, n_state),
+            commands=np.array(self._commands).reshape(-1, n_cmd),
+            armed=np.array(self._armed, dtype=bool),
+        )
+
+
+# --- command line (``uautopilot sim``) ---------------------------------------------------------
+
+
+def _home(text: str) -> HomePosition:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError("give LAT,LON,ALT_AMSL_M, e.g. 47.397742,8.545594,488")
+    try:
+        return HomePosition(*(float(p) for p in parts))
+    except (ValueError, InvalidInputError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="uautopilot sim",
+        description="Lockstep quadrotor simulator: listens on TCP for the autopilot "
+        "(`uautopilot run`), sends HIL_SENSOR / HIL_GPS / HIL_STATE_QUATERNION / ODOMETRY each "
+        "step and waits for HIL_ACTUATOR_CONTROLS.",
+    )
+    p.add_argument("--host", default=DEFAULT_HOST, help="address to listen on (127.0.0.1)")
+    p.add_argument("--port", type=int, default=DEFAULT_PORT, help="TCP port (4560, PX4's)")
+    p.add_argument(
+        "--speed-factor",
+        type=float,
+        default=None,
+        help="pace sim time at this multiple of wall time (default: lockstep, as fast as possible)",
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=DEFAULT_TIMEOUT_S,
+        help="seconds without actuator controls before giving up (2)",
+    )
+    p.add_argument(
+        "--duration", type=float, default=None, help="sim-time limit in s (default: none)"
+    )
+    p.add_argument(
+        "--accept-timeout",
+        type=float,
+        default=None,
+        help="seconds to wait for the autopilot to connect (default: forever)",
+    )
+    p.add_argument("--rate-hz", type=float, default=250.0, help="control rate (250 Hz)")
+    p.add_argument("--physics-hz", type=float, default=1000.0, help="physics rate (1000 Hz)")
+    p.add_argument(
+        "--home",
+        type=_home,
+        default=DEFAULT_HOME,
+        help="home LAT,LON,ALT_AMSL_M (PX4 SITL's Zurich home by default)",
+    )
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``uautopilot sim``: serve the quadrotor until --duration or until the autopilot leaves.
+
+    Returns 0 when the sim-time limit was reached, 1 when the autopilot stopped answering or
+    closed the link (the message names it), 2 on bad options.
+    """
+    args = build_parser().parse_args(argv)
+    try:
+        ratio = args.physics_hz / args.rate_hz
+        if not (math.isfinite(ratio) and ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):
+            raise InvalidInputError(
+                f"--physics-hz {args.physics_hz} must be a whole multiple of --rate-hz "
+                f"{args.rate_hz}"
+            )
+        plant = QuadrotorSim(THESIS_QUADROTOR, substeps=round(ratio), ground_z_m=0.0)
+        server = SimulatorServer(
+            QuadrotorVehicle(plant, home=args.home),
+            host=args.host,
+            port=args.port,
+            dt=1.0 / args.rate_hz,
+            speed_factor=args.speed_factor,
+            timeout_s=args.timeout,
+            duration_s=args.duration,
+        )
+        host, port = server.open()
+    except (InvalidInputError, LinkError) as exc:
+        print(f"uautopilot sim: {exc}", file=sys.stderr)
+        return 2
+    with server:
+        print(f"simulator listening on tcp {host}:{port}; waiting for the autopilot", flush=True)
+        try:
+            peer = server.accept(args.accept_timeout)
+            print(f"autopilot connected from {peer[0]}:{peer[1]}", flush=True)
+            server.run()
+            status = 0
+        except AutopilotLinkError as exc:
+            print(f"uautopilot sim: {exc}", file=sys.stderr)
+            status = 1
+        except KeyboardInterrupt:
+            print("uautopilot sim: interrupted", file=sys.stderr)
+            status = 130
+        rec = server.record
+        if rec.steps:
+            wall = max(server.wall_time_s, 1e-9)
+            sim_t = rec.steps * server.dt
+            x = rec.states[-1]
+            print(
+                f"simulated {sim_t:.3f} s ({rec.steps} steps) in {wall:.3f} s wall: "
+                f"{sim_t / wall:.1f}x real time, {rec.steps / wall:.0f} steps/s; final "
+                f"position NED ({x[0]:.3f}, {x[1]:.3f}, {x[2]:.3f}) m"
+            )
+    return status
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
