@@ -148,3 +148,19 @@ def test_float_and_array_ops_agree():
     np.testing.assert_allclose(r.hypot(a, b), [f.hypot(x, y) for x, y in pairs], **ulp)
     c = np.clip(a, -1.0, 1.0)
     np.testing.assert_allclose(r.asin(c), [f.asin(x) for x in c.tolist()], **ulp)
+
+
+def test_last_saturated_is_the_record_s_flag():
+    single = QuadrotorCascade()
+    assert single.last_saturated is None
+    calm = PositionSetpointNed([0.0, 0.0, 0.0], yaw_rad=0.0)
+    far = PositionSetpointNed([50.0, 0.0, 0.0], yaw_rad=3.0)  # a half turn: yaw saturates
+    for sp, want in ((calm, False), (far, True)):
+        single.step(np.zeros(12), sp, DT)
+        assert single.last_saturated is want
+        assert single.last_saturated == bool(np.any(single.last.allocation.saturated))
+    batch = QuadrotorCascade(n_vehicles=2)
+    z = np.zeros((2, 3))
+    batch.step_batch(np.zeros((2, 12)), np.array([[0.0, 0, 0], [50, 0, 0]]), z, z, [0, 3], DT)
+    np.testing.assert_array_equal(batch.last.allocation.saturated, [False, True])
+    assert batch.last_saturated is True

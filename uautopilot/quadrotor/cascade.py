@@ -305,6 +305,7 @@ class QuadrotorCascade:
             integral_limit=float(g.integral_limit_m_s),
             allocation=self.allocator.constants,
         )
+        self._lambda1_rows = np.tile(self.constants.lambda1_rate, (self.n_vehicles, 1))
         self._result = None  # the latest cascade_kernel result, floats or rows
         self._result_on_rows = False
         self._last: CascadeStep | None = None  # built from it when ``last`` is read
@@ -321,6 +322,15 @@ class QuadrotorCascade:
         if self._last is None and self._result is not None:
             self._last = self._build_last()
         return self._last
+
+    @property
+    def last_saturated(self) -> bool | None:
+        """``bool(np.any(last.allocation.saturated))`` without building ``last`` (None before
+        the first step): for loops that record it every period."""
+        if self._result is None:
+            return None
+        saturated = self._result[6][2]
+        return bool(saturated.any()) if self._result_on_rows else saturated
 
     def _check_dt(self, dt) -> None:
         g = self.gains
@@ -417,21 +427,17 @@ class QuadrotorCascade:
     def _build_last(self) -> CascadeStep:
         v_d, a_thr, att_d, w_d, l0_w, wrench, alloc, tilt, _ = self._result
         u_request, u, saturated, rp_scale, yaw_scale, shifted = alloc
-        on_rows = self._result_on_rows
-
-        def rows(components) -> np.ndarray:  # (N, k) from k components
-            return np.stack(components, axis=1) if on_rows else np.array([components])
-
-        def flags(value, dtype) -> np.ndarray:  # (N,)
-            return np.array(value if on_rows else [value], dtype=dtype)
-
+        if self._result_on_rows:
+            rows, flags = _stack_rows, np.array
+        else:  # one vehicle: the same (1, k) and (1,) shapes as a batch of one
+            rows, flags = _one_row, _one_flag
         return CascadeStep(
             v_desired=rows(v_d),
             thrust_accel=rows(a_thr),
             attitude_desired=rows(att_d),
             rate_desired=rows(w_d),
             lambda0_rate=rows(l0_w),
-            lambda1_rate=np.tile(self.constants.lambda1_rate, (self.n_vehicles, 1)),
+            lambda1_rate=self._lambda1_rows.copy(),
             wrench=rows(wrench),
             allocation=Allocation(
                 u_request=rows(u_request),
@@ -443,3 +449,22 @@ class QuadrotorCascade:
             ),
             tilt_limited=flags(tilt, bool),
         )
+
+
+def _stack_rows(components) -> np.ndarray:
+    """(N, k) from k rows of N."""
+    return np.stack(components, axis=1)
+
+
+def _one_row(components) -> np.ndarray:
+    """(1, k) from k floats."""
+    out = np.empty((1, len(components)))
+    out[0] = components
+    return out
+
+
+def _one_flag(value, dtype) -> np.ndarray:
+    """(1,) from one float or bool."""
+    out = np.empty(1, dtype=dtype)
+    out[0] = value
+    return out
