@@ -120,6 +120,20 @@ def _nominal_duration(mission: Mission, nav: NavigatorParams) -> float:
     return path / nav.cruise_speed_m_s + total_hold + 60.0
 
 
+def _saturated(controller, u: np.ndarray, armed: bool) -> bool:
+    """Did the controller's allocation change its command this step?
+
+    The cascade says so without building its step record; another controller through its
+    ``last.allocation`` if it has one; otherwise: a motor at a limit of the box while armed.
+    """
+    if isinstance(controller, QuadrotorCascade) and controller.last_saturated is not None:
+        return controller.last_saturated
+    alloc = getattr(getattr(controller, "last", None), "allocation", None)
+    if alloc is not None:
+        return bool(np.any(alloc.saturated))
+    return bool(np.any((u <= 0.0) | (u >= 100.0)) and armed)
+
+
 def fly_mission(
     mission: Mission, config: FlightConfig | None = None, controller=None
 ) -> FlightResult:
@@ -157,9 +171,7 @@ def fly_mission(
     for k in range(n_steps):
         # --- the main loop: state -> navigator -> controller -> safety gate -> plant ----------
         t = k * dt
-        view = VehicleStateNed(
-            x[POS], x[VEL], float(x[PSI]), landed=None, armed=armed
-        )
+        view = VehicleStateNed(x[POS], x[VEL], float(x[PSI]), landed=None, armed=armed)
         out = nav.step(view, dt)
         if out.arm_request and not out.disarm_request and not armed:
             armed = True
@@ -172,13 +184,7 @@ def fly_mission(
         x = plant.step(x, u, dt)
         # --- record --------------------------------------------------------------------------
         states[k], commands[k], setpoints[k] = x, u, out.setpoint.position_ned
-        last = getattr(controller, "last", None)
-        alloc = getattr(last, "allocation", None)
-        saturated[k] = (
-            bool(np.any(alloc.saturated))
-            if alloc is not None
-            else bool(np.any((u <= 0.0) | (u >= 100.0)) and armed)
-        )
+        saturated[k] = _saturated(controller, u, armed)
         cruising[k] = out.phase == NavPhase.CRUISE
         item_index[k] = out.item_index
         for ev in out.events:
@@ -186,7 +192,7 @@ def fly_mission(
                 reached.add(ev.seq)
             label = type(ev).__name__ + (f" {ev.seq}" if hasattr(ev, "seq") else "")
             events.append((t + dt, label))
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             reason = "state became NaN or Inf"
             break
         if any(isinstance(ev, MissionComplete) for ev in out.events):
