@@ -146,6 +146,16 @@ class NavigatorParams:
             )
 
 
+def _finite_vector3(value) -> bool:
+    """A float64 array of shape (3,) with finite entries (False: let finite_array decide)."""
+    return (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and value.shape == (3,)
+        and math.isfinite(sum(value.tolist()))  # a sum that overflows only takes the slow way
+    )
+
+
 @dataclass(frozen=True)
 class VehicleStateNed:
     """What the navigator reads of the vehicle each step.
@@ -164,13 +174,18 @@ class VehicleStateNed:
     armed: bool | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(
-            self, "position_ned", finite_array(self.position_ned, "position_ned", (3,))
-        )
-        object.__setattr__(
-            self, "velocity_ned", finite_array(self.velocity_ned, "velocity_ned", (3,))
-        )
-        object.__setattr__(self, "yaw_rad", float(finite_array(self.yaw_rad, "yaw_rad", ())))
+        # Built every control period: finite float64 (3,) arrays and a finite float are kept
+        # as they are (what finite_array would return), without its numpy calls.
+        if not _finite_vector3(self.position_ned):
+            object.__setattr__(
+                self, "position_ned", finite_array(self.position_ned, "position_ned", (3,))
+            )
+        if not _finite_vector3(self.velocity_ned):
+            object.__setattr__(
+                self, "velocity_ned", finite_array(self.velocity_ned, "velocity_ned", (3,))
+            )
+        if not (type(self.yaw_rad) is float and math.isfinite(self.yaw_rad)):
+            object.__setattr__(self, "yaw_rad", float(finite_array(self.yaw_rad, "yaw_rad", ())))
         for name in ("landed", "armed"):
             value = getattr(self, name)
             if value is not None and not isinstance(value, bool | np.bool_):
@@ -531,7 +546,8 @@ class Navigator:
         """Advance by dt seconds given the vehicle state; return the setpoint and events."""
         if not isinstance(state, VehicleStateNed):
             raise InvalidInputError(f"state must be a VehicleStateNed, got {type(state).__name__}")
-        dt = float(finite_array(dt, "dt", ()))
+        if not (type(dt) is float and math.isfinite(dt)):
+            dt = float(finite_array(dt, "dt", ()))
         if dt <= 0:
             raise InvalidInputError(f"dt = {dt} s must be > 0")
         self._events = []
