@@ -46,6 +46,7 @@ import socket
 import struct
 import time
 from collections import OrderedDict
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -64,6 +65,7 @@ __all__ = [
     "LinkStats",
     "LossModel",
     "Received",
+    "decode_frame",
     "mavlink",
 ]
 
@@ -92,7 +94,6 @@ else:  # pragma: no cover - only without fastcrc
         acc.crc = crc
         acc.accumulate(bytes(data))
         return acc.crc
-
 
 
 class _DecodePlan:
@@ -142,8 +143,27 @@ def _plan(msgid: int) -> _DecodePlan:
 
 
 def decode_frame(raw: bytes) -> mavlink.MAVLink_message:
-    """Decode one complete frame already checked by FrameParser.check (GOOD), into the same
-    message object pymavlink's ``MAVLink.decode`` builds (fields, header, crc, msgbuf)."""
+    """Decode exactly one frame (e.g. ``msg.pack(mav)`` in a test) into the message object
+    pymavlink's ``MAVLink.decode`` builds; InvalidInputError unless it is one whole frame of
+    the common dialect with a correct CRC."""
+    raw = bytes(raw)
+    if not raw or raw[0] not in (STX_V2, STX_V1):
+        raise InvalidInputError("decode_frame: the bytes do not start with a MAVLink start byte")
+    result, total = FrameParser.check(raw, 0, len(raw))
+    reasons = {
+        NEED_MORE: "the frame is cut short",
+        NOT_FRAME: "unknown incompatibility flags",
+        BAD_CRC: "bad CRC",
+        UNKNOWN_ID: "message id not in the common dialect",
+    }
+    if result != GOOD or total != len(raw):
+        why = reasons.get(result, f"{len(raw) - total} bytes after the frame")
+        raise InvalidInputError(f"decode_frame: not one good MAVLink frame ({why})")
+    return _decode_checked(raw)
+
+
+def _decode_checked(raw: bytes) -> mavlink.MAVLink_message:
+    """decode_frame for a frame FrameParser.check already found GOOD."""
     if raw[0] == STX_V2:
         mlen = raw[1]
         incompat = raw[2]
@@ -377,7 +397,7 @@ class FrameParser:
                 frame = buf[pos : pos + total]
                 raw = frame if type(frame) is bytes else bytes(frame)
                 try:
-                    msg = decode_frame(raw)
+                    msg = _decode_checked(raw)
                 except (struct.error, ValueError, TypeError, IndexError, UnicodeError):
                     # CRC is right, so it is a real frame we cannot decode: drop it whole
                     stats.malformed += 1
@@ -694,8 +714,65 @@ class Link:
         UDP is fire-and-forget (a frame that cannot be sent is counted in send_errors). TCP:
         LinkClosed if the peer went away, LinkError if it stops reading for send_timeout_s.
         """
+        self.send_many((msg,))
+
+    def send_many(self, msgs: Sequence[mavlink.MAVLink_message]) -> None:
+        """Send several messages in order, as ``send`` would one by one, except that on TCP
+        they leave in one write (one segment: the peer wakes up once, not once per frame).
+        All are packed first, so a message that cannot be packed sends none of them."""
         if self._closed:
             raise LinkError(f"link to {self.name} is closed; open a new one")
+        seq = self._mav.seq
+        try:
+            frames = [self._pack(msg) for msg in msgs]
+        except InvalidInputError:
+            self._mav.seq = seq  # nothing sent: no gap in the sequence numbers
+            raise
+        stats = self.stats
+        loss = self._loss
+        tlog = self._tlog
+        if self.kind == "udpin" or self.kind == "udpout":
+            destinations = self._udp_peers if self.kind == "udpin" else (self._target,)
+            sock = self._sock
+            for raw in frames:
+                if not destinations:
+                    stats.send_errors += 1
+                    continue
+                sent = False
+                for destination in destinations:
+                    if loss is not None and loss.drop():
+                        stats.dropped_by_loss += 1
+                        continue
+                    try:
+                        sock.sendto(raw, destination)
+                    except OSError:  # full buffer, unreachable: UDP loses it like the wire
+                        stats.send_errors += 1
+                        continue
+                    stats.frames_out += 1
+                    stats.bytes_out += len(raw)
+                    sent = True
+                if sent and tlog is not None:
+                    tlog.write(raw)
+            return
+        if self._sock is None:
+            if self._peer_closed_message is not None:
+                raise LinkClosed(self._peer_closed_message)
+            stats.send_errors += len(frames)  # tcpin before any peer connected
+            return
+        if loss is not None:
+            kept = [raw for raw in frames if not loss.drop()]
+            stats.dropped_by_loss += len(frames) - len(kept)
+            frames = kept
+        if not frames:
+            return
+        self._send_stream(frames[0] if len(frames) == 1 else b"".join(frames))
+        stats.frames_out += len(frames)
+        for raw in frames:
+            stats.bytes_out += len(raw)
+            if tlog is not None:
+                tlog.write(raw)
+
+    def _pack(self, msg: mavlink.MAVLink_message) -> bytes:
         mav = self._mav
         try:
             raw = msg.pack(mav)
@@ -703,45 +780,11 @@ class Link:
             kind = msg.get_type() if hasattr(msg, "get_type") else type(msg).__name__
             raise InvalidInputError(
                 f"cannot pack {kind}: {exc}; check the field values against the message "
-                "definition (integer fields need integers in range, arrays their full length)"
+                "definition (integer fields need integers in range, arrays their full length, "
+                "strings are bytes)"
             ) from exc
         mav.seq = (mav.seq + 1) & 0xFF
-        stats = self.stats
-        loss = self._loss
-        if self.kind == "udpin" or self.kind == "udpout":
-            destinations = self._udp_peers if self.kind == "udpin" else (self._target,)
-            sock = self._sock
-            sent = False
-            for destination in destinations:
-                if loss is not None and loss.drop():
-                    stats.dropped_by_loss += 1
-                    continue
-                try:
-                    sock.sendto(raw, destination)
-                except OSError:  # full buffer, unreachable: UDP loses it, like the wire would
-                    stats.send_errors += 1
-                    continue
-                stats.frames_out += 1
-                stats.bytes_out += len(raw)
-                sent = True
-            if not destinations:
-                stats.send_errors += 1
-            if sent and self._tlog is not None:
-                self._tlog.write(raw)
-            return
-        if self._sock is None:
-            if self._peer_closed_message is not None:
-                raise LinkClosed(self._peer_closed_message)
-            stats.send_errors += 1  # tcpin before any peer connected
-            return
-        if loss is not None and loss.drop():
-            stats.dropped_by_loss += 1
-            return
-        self._send_stream(raw)
-        stats.frames_out += 1
-        stats.bytes_out += len(raw)
-        if self._tlog is not None:
-            self._tlog.write(raw)
+        return raw
 
     def _send_stream(self, raw: bytes) -> None:
         sock = self._sock
@@ -867,6 +910,8 @@ class Link:
                 if tlog is not None:
                     tlog.write(raw)
                 out.append(Received(msg, peer, raw))
+            if len(chunk) < _STREAM_CHUNK:
+                break  # drained (most likely): spare the recv that would say so
         return out
 
     def _peer_gone(self) -> None:

@@ -280,6 +280,20 @@ def test_decode_frame_equals_pymavlink_decode_for_every_message_of_the_dialect()
     assert checked > 2 * len(mavlink.mavlink_map)
 
 
+def test_decode_frame_refuses_anything_but_one_good_frame():
+    good = packed(heartbeat())
+    assert decode_frame(good).get_type() == "HEARTBEAT"
+    for bad, why in [
+        (good[:-1] + bytes([good[-1] ^ 1]), "bad CRC"),
+        (good[:-2], "cut short"),
+        (good + good, "bytes after the frame"),
+        (crafted(60000, b"\x01", crc=0), "not in the common dialect"),
+        (b"\x00" + good, "start byte"),
+    ]:
+        with pytest.raises(InvalidInputError, match=why):
+            decode_frame(bad)
+
+
 # --- TCP ------------------------------------------------------------------------------------
 def stream_frames() -> list[bytes]:
     return [
@@ -324,6 +338,24 @@ def test_tcp_stream_sent_byte_by_byte_decodes():
         assert [r.raw for r in got] == [frames[0], frames[1], frames[3]]
         assert got[0].peer == client.getsockname()
         assert server.stats.unknown_id == 1
+
+
+def test_send_many_sends_in_order_in_one_write_or_not_at_all():
+    with Link.open(f"tcpin:{LOCAL}:0", system_id=1, component_id=1) as server:
+        client = Link.open(f"tcp:{LOCAL}:{server.local_address[1]}", system_id=9, component_id=1)
+        try:
+            assert server.accept(1.0)
+            bad = mavlink.MAVLink_heartbeat_message(2, 12, 1.5, 0, 3, 3)  # float in a uint8
+            with pytest.raises(InvalidInputError, match="cannot pack HEARTBEAT"):
+                client.send_many([heartbeat(1), bad])
+            assert client.stats.frames_out == 0
+            client.send_many([heartbeat(k) for k in range(5)])
+            got = recv_until(server, 5)
+            assert [r.msg.custom_mode for r in got] == [0, 1, 2, 3, 4]
+            assert [r.msg.get_seq() for r in got] == [0, 1, 2, 3, 4]  # no gap from the failure
+            assert client.stats.frames_out == 5
+        finally:
+            client.close()
 
 
 def test_a_megabyte_of_tcp_garbage_keeps_the_buffer_bounded_and_a_later_frame_decodes():
