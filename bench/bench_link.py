@@ -1,18 +1,21 @@
 """Benchmark of the MAVLink link: lockstep-style round trips between two processes over loopback.
 
 One round trip is what a lockstep simulator step costs on the wire: the "simulator" (this
-process) sends the state (HIL_STATE_QUATERNION, plus HIL_SENSOR and HIL_GPS with
-``--messages 3``) and waits for the "autopilot" (a child process) to answer with one
-HIL_ACTUATOR_CONTROLS, which it sends only once it has the whole state. Both sides use
-``mavlink_bridge.link.Link`` (pack, socket, FrameParser, pymavlink decode), over 127.0.0.1
-TCP (simulator ``tcpin``, autopilot ``tcp``) and UDP (simulator ``udpin``, autopilot
-``udpout``). The table shows the median over ``--runs`` repeats of round trips per second, and
-the cost of packing and of parsing one frame of each message in-process (the CPU part of it).
+process) sends the state (HIL_STATE_QUATERNION alone, or with HIL_SENSOR and HIL_GPS: "state
+msgs" 1 or 3; one by one with ``send`` or in one write with ``send_many``) and waits for the
+"autopilot" (a child process) to answer with one HIL_ACTUATOR_CONTROLS, which it sends once it
+has the whole state. Both sides use ``mavlink_bridge.link.Link`` (pymavlink's pack, a socket,
+FrameParser and decode_frame) over 127.0.0.1 TCP (simulator ``tcpin``, autopilot ``tcp``) and
+UDP (simulator ``udpin``, autopilot ``udpout``). The table shows the median, min and max over
+``--runs`` repeats of round trips per second; "1-process" is the same exchange with both links
+in this process taking turns (no scheduler wake-up between processes: the CPU cost alone).
+Above it, the in-process cost of packing and of parsing one frame of each message.
 
 A 250 Hz lockstep flight at 20x real time needs 5,000 round trips/s with the control, the
 physics and the telemetry still to fit in, so the transport alone must be well above that.
+The machine is shared: expect factors of 2 between runs on the two-process rows.
 
-Run: .venv/bin/python bench/bench_link.py [--runs 5] [--trips 3000]
+Run: .venv/bin/python bench/bench_link.py [--runs 5] [--trips 3000] [--messages 3]
 """
 
 from __future__ import annotations
@@ -165,6 +168,36 @@ def round_trips_per_s(kind: str, count: int, trips: int, batch: bool) -> float:
     return trips / elapsed
 
 
+def in_process_round_trips_per_s(kind: str, count: int, trips: int, batch: bool) -> float:
+    """The same round trip with both links in this process, taking turns: the CPU cost of
+    the wire path without the scheduler's wake-up latency between two processes."""
+    if kind == "tcp":
+        sim = Link.open("tcpin:127.0.0.1:0", system_id=1, component_id=51)
+        ap = Link.open(f"tcp:127.0.0.1:{sim.local_address[1]}", system_id=1, component_id=1)
+        sim.accept(1.0)
+    else:
+        sim = Link.open("udpin:127.0.0.1:0", system_id=1, component_id=51)
+        ap = Link.open(f"udpout:127.0.0.1:{sim.local_address[1]}", system_id=1, component_id=1)
+        ap.send(actuator_message(0))
+        sim.recv(1.0)
+    with sim, ap:
+        states = [state_messages(k, count) for k in range(trips)]
+        t0 = time.perf_counter()
+        for k in range(trips):
+            if batch:
+                sim.send_many(states[k])
+            else:
+                for msg in states[k]:
+                    sim.send(msg)
+            got = 0
+            while got < count:
+                got += len(ap.recv(1.0))
+            ap.send(actuator_message(states[k][0].time_usec))
+            while not sim.recv(1.0):
+                pass
+        return trips / (time.perf_counter() - t0)
+
+
 def codec_costs(repeats: int) -> list[tuple[str, int, float, float]]:
     """(message, frame bytes, pack us, parse us) measured in-process."""
     mav = mavlink.MAVLink(None, 1, 1)
@@ -206,19 +239,25 @@ def main() -> None:
         count = args.messages or 3
         rows += [("tcp", count, False), ("tcp", count, True), ("udp", count, False)]
     rates: dict[tuple[str, int, bool], list[float]] = {row: [] for row in rows}
+    in_process: dict[tuple[str, int, bool], list[float]] = {row: [] for row in rows}
     for _ in range(args.runs):
         for kind, count, batch in rows:
             rate = round_trips_per_s(kind, count, args.trips, batch)
             rates[(kind, count, batch)].append(rate)
+            rate = in_process_round_trips_per_s(kind, count, args.trips, batch)
+            in_process[(kind, count, batch)].append(rate)
     print(
-        f"{'transport':<10}{'state msgs':>11}{'sent with':>11}{'trips/s':>10}{'min':>9}{'max':>9}"
+        f"{'transport':<10}{'state msgs':>11}{'sent with':>11}{'trips/s':>10}{'min':>9}"
+        f"{'max':>9}{'1-process':>11}"
     )
     for (kind, count, batch), values in rates.items():
         how = "send_many" if batch else "send"
+        one = statistics.median(in_process[(kind, count, batch)])
         print(
             f"{kind:<10}{count:>11}{how:>11}{statistics.median(values):>10.0f}"
-            f"{min(values):>9.0f}{max(values):>9.0f}"
+            f"{min(values):>9.0f}{max(values):>9.0f}{one:>11.0f}"
         )
+    print("1-process: both links in this process taking turns (no wake-up latency): the CPU cost")
 
 
 if __name__ == "__main__":

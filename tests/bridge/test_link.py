@@ -118,6 +118,15 @@ def test_udp_round_trip_both_ways_reply_reaches_the_udpout_local_port(udpin):
         assert (gcs.stats.frames_in, gcs.stats.frames_out) == (3, 1)
 
 
+def test_udpout_bind_sends_from_the_given_port(udpin):
+    port = free_port()
+    url = f"udpout://{LOCAL}:{udpin.local_address[1]}?bind={port}"  # '//' accepted too
+    with Link.open(url, system_id=2, component_id=1) as tx:
+        assert tx.local_address[1] == port
+        tx.send(heartbeat())
+        assert [r.peer for r in recv_until(udpin, 1)] == [(LOCAL, port)]
+
+
 def test_garbage_datagram_does_not_swallow_the_next_valid_one(udpin, raw_udp):
     # FD FF: a MAVLink 2 start byte claiming 255 payload bytes, in a 22-byte datagram
     garbage = b"\xfd\xff" + bytes(20)
