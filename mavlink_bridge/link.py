@@ -1,13 +1,14 @@
 """The one pymavlink wrapper: MAVLink 2 links over UDP and TCP on plain sockets.
 
-Nothing else in the project imports pymavlink (except ``tlog.py``): build messages as
+Nothing else in the project imports pymavlink: build messages as
 ``mavlink.MAVLink_heartbeat_message(...)`` objects and let a :class:`Link` pack and send them.
 ``mavlink`` is ``pymavlink.dialects.v20.common`` imported directly (MAVLink 2 framing, the
 common dialect), so no process-wide environment variable (MAVLINK20, MAVLINK_DIALECT) is read
 or set, and ``mavutil`` is never used.
 
-Framing is ours, decoding is pymavlink's. pymavlink's stream parser (``MAVLink.parse_char`` /
-``parse_buffer``) has three pitfalls for a vehicle link (see MAVLINK_NOTES, tests/bridge):
+Framing and decoding are ours, the message classes pymavlink's. pymavlink's stream parser
+(``MAVLink.parse_char`` / ``parse_buffer``) has three pitfalls for a vehicle link (see
+MAVLINK_NOTES, tests/bridge):
 
 1. It keeps one byte buffer for everything it is fed. A UDP datagram ``FD FF ...`` makes it
    wait for 267 bytes, so it swallows the next valid datagrams; with ``robust_parsing`` off,
