@@ -27,8 +27,8 @@ import numpy as np
 class KernelOps:
     """sin, cos, asin, atan2(y, x), hypot(x, y), sqrt; minimum(a, b), maximum(a, b),
     clip(x, lo, hi) (lo <= hi), where(cond, a, b) (both a and b are evaluated) and
-    divide_positive(num, den, fallback): num / den where den > 0, else fallback (on floats no
-    division by zero is attempted; on rows no warning is raised)."""
+    divide_positive(num, den, fallback): num / den where den > 0, else fallback (no division
+    by zero is attempted, and no warning raised)."""
 
     sin: Callable
     cos: Callable
@@ -64,8 +64,8 @@ def _divide_positive(num: float, den: float, fallback: float) -> float:
 
 
 def _divide_positive_rows(num, den, fallback):
-    with np.errstate(divide="ignore", invalid="ignore"):  # those entries are replaced
-        return np.where(den > 0.0, num / den, fallback)
+    positive = den > 0.0
+    return np.where(positive, num / np.where(positive, den, 1.0), fallback)
 
 
 FLOAT_OPS = KernelOps(
