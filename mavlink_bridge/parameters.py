@@ -219,7 +219,7 @@ def default_specs(
         _spec("UAP_Q_YAW", r, g.q_yaw[0], 1e-3, 1e8, "", "Yaw LQR weight: angle"),
         _spec("UAP_Q_YAW_RATE", r, g.q_yaw[1], 0.0, 1e8, "", "Yaw LQR weight: rate"),
         _spec("UAP_R_YAW", r, g.r_yaw, 1e-4, 1e4, "", "Yaw LQR weight: angular acceleration"),
-        _spec("UAP_MIN_UP_ACC", r, g.min_up_accel_m_s2, 0.0, 9.0, "m/s^2",
+        _spec("UAP_MIN_UP_ACC", r, g.min_up_accel_m_s2, 0.1, 9.0, "m/s^2",
               "Upward thrust acceleration kept while tilting"),
         _spec("UAP_INT_LIM", r, g.integral_limit_m_s, 0.0, 20.0, "m s",
               "Limit of each position-error integral"),

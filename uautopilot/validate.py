@@ -12,6 +12,13 @@ def finite_array(value, name: str, shape: tuple[int | None, ...] | None = None) 
 
     ``shape`` may use None for a free dimension, e.g. (None, 12) for N states.
     """
+    if (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and (shape is None or value.shape == shape)
+        and np.isfinite(value).all()
+    ):
+        return value  # fast path: already a finite float array of the right shape
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
