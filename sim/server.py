@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -496,7 +497,17 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_HOME,
         help="home LAT,LON,ALT_AMSL_M (PX4 SITL's Zurich home by default)",
     )
+    p.add_argument(
+        "--record",
+        default=None,
+        metavar="FILE.npz",
+        help="write what was simulated (time_usec, states, commands, armed) at the end",
+    )
     return p
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -506,6 +517,7 @@ def main(argv: list[str] | None = None) -> int:
     closed the link (the message names it), 2 on bad options.
     """
     args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _interrupt)  # end cleanly (and write --record) when stopped
     try:
         ratio = args.physics_hz / args.rate_hz
         if not (math.isfinite(ratio) and ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):
@@ -541,6 +553,14 @@ def main(argv: list[str] | None = None) -> int:
             print("uautopilot sim: interrupted", file=sys.stderr)
             status = 130
         rec = server.record
+        if args.record:
+            np.savez(
+                args.record,
+                time_usec=rec.time_usec,
+                states=rec.states,
+                commands=rec.commands,
+                armed=rec.armed,
+            )
         if rec.steps:
             wall = max(server.wall_time_s, 1e-9)
             sim_t = rec.steps * server.dt

@@ -1,0 +1,218 @@
+"""A minimal ground station over our Link: what ``uautopilot sitl MISSION`` flies a mission with.
+
+It uses the real protocols against the vehicle, as any ground station would: heartbeats as a
+GCS, the mission upload (MISSION_COUNT, answering MISSION_REQUEST_INT with MISSION_ITEM_INT,
+the final MISSION_ACK), COMMAND_LONG with retries until COMMAND_ACK (arm, DO_SET_MODE
+AUTO/MISSION) and progress from MISSION_CURRENT / MISSION_ITEM_REACHED / HEARTBEAT. Missions go
+out in PX4 numbering (the first real item is wire seq 0). Everything waits in wall time with a
+bound, and a vehicle that stops answering is named in the error.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+from mavlink_bridge.link import Link, mavlink
+from mavlink_bridge.mission_protocol import WireItem
+from mavlink_bridge.modes import FlightMode
+from uautopilot.mission import Mission
+
+GCS_SYSTEM_ID = 255
+GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
+
+
+class VehicleError(RuntimeError):
+    """The vehicle refused something or stopped answering; the message says which."""
+
+
+@dataclass
+class Progress:
+    """What the ground station has seen of the flight."""
+
+    reached: list[int] = field(default_factory=list)  # wire seqs, in order
+    current: int = -1
+    armed: bool = False
+    was_armed: bool = False
+    custom_mode: int = 0
+    landed_state: int = 0
+    statustext: list[str] = field(default_factory=list)
+    last_heartbeat_wall: float = math.nan
+
+
+class GroundStation:
+    """One vehicle (system 1, component 1) seen through ``url`` (default: PX4 SITL's 14550)."""
+
+    def __init__(
+        self,
+        url: str = "udpin:127.0.0.1:14550",
+        *,
+        timeout_s: float = 5.0,
+        vehicle_name: str = "autopilot",
+    ):
+        self.link = Link.open(
+            url, system_id=GCS_SYSTEM_ID, component_id=GCS_COMPONENT_ID, name=vehicle_name
+        )
+        self.timeout_s = timeout_s
+        self.vehicle_name = vehicle_name
+        self.progress = Progress()
+        self._last_hb_sent = -math.inf
+
+    def close(self) -> None:
+        self.link.close()
+
+    # --- receiving ---------------------------------------------------------------------------
+
+    def _pump(self, wait_s: float) -> list:
+        now = time.monotonic()
+        if now - self._last_hb_sent >= 1.0:
+            self.link.send(
+                mavlink.MAVLink_heartbeat_message(
+                    mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3
+                )
+            )
+            self._last_hb_sent = now
+        out = []
+        for rx in self.link.recv(wait_s):
+            msg = rx.msg
+            if msg.get_srcSystem() != 1 or msg.get_srcComponent() != 1:
+                continue
+            kind = msg.get_type()
+            p = self.progress
+            if kind == "HEARTBEAT":
+                p.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+                p.was_armed |= p.armed
+                p.custom_mode = msg.custom_mode
+                p.last_heartbeat_wall = time.monotonic()
+            elif kind == "MISSION_ITEM_REACHED":
+                if msg.seq not in p.reached:
+                    p.reached.append(msg.seq)
+            elif kind == "MISSION_CURRENT":
+                p.current = msg.seq
+            elif kind == "EXTENDED_SYS_STATE":
+                p.landed_state = msg.landed_state
+            elif kind == "STATUSTEXT":
+                p.statustext.append(msg.text)
+            out.append(msg)
+        return out
+
+    def _wait_for(self, what: str, match, timeout_s: float | None = None):
+        deadline = time.monotonic() + (timeout_s if timeout_s is not None else self.timeout_s)
+        while time.monotonic() < deadline:
+            for msg in self._pump(0.05):
+                if match(msg):
+                    return msg
+        raise VehicleError(
+            f"{self.vehicle_name} sent no {what} within "
+            f"{timeout_s if timeout_s is not None else self.timeout_s:.1f} s"
+        )
+
+    def wait_heartbeat(self, timeout_s: float = 10.0) -> None:
+        self._wait_for("HEARTBEAT", lambda m: m.get_type() == "HEARTBEAT", timeout_s)
+
+    # --- mission upload ------------------------------------------------------------------------
+
+    def upload(self, mission: Mission) -> None:
+        """Upload with the mission protocol; raises VehicleError with the vehicle's result."""
+        wire = [
+            WireItem.from_message(_item_int(item, seq)) for seq, item in enumerate(mission.items)
+        ]
+        count = mavlink.MAVLink_mission_count_message(1, 1, len(wire), 0)
+        self.link.send(count)
+        deadline = time.monotonic() + self.timeout_s
+        while time.monotonic() < deadline:
+            for msg in self._pump(0.05):
+                kind = msg.get_type()
+                if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and msg.seq < len(wire):
+                    self.link.send(wire[msg.seq].to_message(msg.seq, (1, 1)))
+                    deadline = time.monotonic() + self.timeout_s
+                elif kind == "MISSION_ACK":
+                    if msg.type == mavlink.MAV_MISSION_ACCEPTED:
+                        return
+                    name = mavlink.enums["MAV_MISSION_RESULT"][msg.type].name
+                    raise VehicleError(
+                        f"{self.vehicle_name} refused the mission: {name}; "
+                        f"{' '.join(self.progress.statustext[-2:])}"
+                    )
+        raise VehicleError(f"{self.vehicle_name} stopped answering during the mission upload")
+
+    # --- commands --------------------------------------------------------------------------------
+
+    def command(self, command: int, *params: float, retries: int = 4) -> int:
+        """COMMAND_LONG, resent every 0.5 s until its COMMAND_ACK; returns the MAV_RESULT."""
+        p = [*params, *([0.0] * (7 - len(params)))]
+        for attempt in range(retries):
+            self.link.send(mavlink.MAVLink_command_long_message(1, 1, command, attempt, *p))
+            deadline = time.monotonic() + 0.5
+            while time.monotonic() < deadline:
+                for msg in self._pump(0.05):
+                    if msg.get_type() == "COMMAND_ACK" and msg.command == command:
+                        return msg.result
+        raise VehicleError(f"{self.vehicle_name} did not acknowledge command {command}")
+
+    def require(self, command: int, *params: float, what: str) -> None:
+        result = self.command(command, *params)
+        if result != mavlink.MAV_RESULT_ACCEPTED:
+            name = mavlink.enums["MAV_RESULT"][result].name
+            texts = "; ".join(self.progress.statustext[-2:])
+            raise VehicleError(f"{self.vehicle_name} refused to {what}: {name} ({texts})")
+
+    def arm(self) -> None:
+        self.require(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, what="arm")
+
+    def start_mission(self) -> None:
+        mode = FlightMode.MISSION
+        self.require(
+            mavlink.MAV_CMD_DO_SET_MODE,
+            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            mode.main,
+            mode.sub,
+            what="start the mission (AUTO/MISSION)",
+        )
+
+    def watch_mission(self, n_items: int, timeout_s: float) -> bool:
+        """Until the last item is reached and the vehicle has disarmed (landed), or timeout.
+
+        A vehicle whose heartbeats stop for ``self.timeout_s`` is reported as stopped.
+        """
+        deadline = time.monotonic() + timeout_s
+        p = self.progress
+        while time.monotonic() < deadline:
+            self._pump(0.05)
+            if time.monotonic() - p.last_heartbeat_wall > self.timeout_s:
+                raise VehicleError(f"{self.vehicle_name} stopped sending heartbeats")
+            if (n_items - 1) in p.reached and p.was_armed and not p.armed:
+                return True
+        return False
+
+
+def _item_int(item, seq: int):
+    """A MissionItem as MISSION_ITEM_INT at wire ``seq`` (PX4 numbering)."""
+    scale = 1e7
+    global_frames = (0, 3, 5, 6)
+    x = item.x if not math.isnan(item.x) else math.nan
+    y = item.y if not math.isnan(item.y) else math.nan
+    if item.frame in global_frames:
+        xi = 0x7FFFFFFF if math.isnan(x) else round(x * scale)
+        yi = 0x7FFFFFFF if math.isnan(y) else round(y * scale)
+    else:
+        xi, yi = round(x), round(y)
+    frame = {0: 5, 3: 6}.get(item.frame, item.frame)  # the _INT frames on the wire
+    return mavlink.MAVLink_mission_item_int_message(
+        1,
+        1,
+        seq,
+        frame,
+        item.command,
+        1 if seq == 0 else 0,
+        int(item.autocontinue),
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+        xi,
+        yi,
+        item.z,
+        0,
+    )

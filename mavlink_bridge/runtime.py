@@ -1,0 +1,372 @@
+"""The offboard autopilot runtime: one loop, on simulation time, spoken to only over MAVLink.
+
+Each step of the lockstep simulator (``sim.server``):
+
+1. receive the vehicle state (ODOMETRY) from the simulator link;
+2. serve the ground stations: commands, mission protocol, parameters, offboard setpoints,
+   failsafe, telemetry (``GroundStationEndpoint``; none of its pieces reads a clock: simulation
+   and wall time are passed in);
+3. guidance: what the ground station asked -> a position setpoint (``uautopilot.guidance``:
+   the navigator for missions, holds, takeoff, land, RTL, offboard);
+4. controller: the U-state-space cascade and its torque-priority allocation -> four V^2;
+5. safety gate: motors off unless armed and a setpoint is being flown;
+6. send HIL_ACTUATOR_CONTROLS for this step, then report what happened.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mavlink_bridge.commander import Commander
+from mavlink_bridge.endpoint import DEFAULT_GCS_URLS, GroundStationEndpoint
+from mavlink_bridge.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
+from mavlink_bridge.link import LinkError, mavlink
+from mavlink_bridge.mission_protocol import MissionProtocol
+from mavlink_bridge.modes import FlightMode
+from mavlink_bridge.offboard import OffboardReceiver
+from mavlink_bridge.parameters import (
+    DataLinkLossAction,
+    ParameterTable,
+    default_specs,
+    to_cascade_gains,
+    to_navigator_params,
+)
+from mavlink_bridge.sim_link import SimulatorLink, SimulatorLinkError
+from mavlink_bridge.telemetry import Telemetry, VehicleSnapshot, statustext
+from mavlink_bridge.tlog import TlogWriter
+from uautopilot.errors import DesignError, UAutopilotError
+from uautopilot.guidance import Guidance, MissionState, ModeChanged
+from uautopilot.mission import HomePosition
+from uautopilot.navigator import (
+    CurrentItemChanged,
+    ItemReached,
+    MissionComplete,
+    NavigatorParams,
+    NavPhase,
+)
+from uautopilot.quadrotor.cascade import CascadeGains, QuadrotorCascade
+from uautopilot.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
+
+#: PX4 SITL's default home (Zurich), the simulator's default too.
+DEFAULT_HOME = HomePosition(47.397742, 8.545594, 488.0)
+_ACTIONS = {
+    DataLinkLossAction.DISABLED: FailsafeAction.NONE,
+    DataLinkLossAction.HOLD: FailsafeAction.HOLD,
+    DataLinkLossAction.RETURN: FailsafeAction.RETURN,
+    DataLinkLossAction.LAND: FailsafeAction.LAND,
+}
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    """Where to connect and how to fly. Every address is configurable."""
+
+    sim_url: str = "tcp:127.0.0.1:4560"
+    gcs_urls: tuple[str, ...] = DEFAULT_GCS_URLS
+    home: HomePosition = DEFAULT_HOME
+    control_hz: float = 250.0
+    sim_timeout_s: float = 2.0
+    connect_timeout_s: float = 10.0
+    controller_params: QuadrotorParams = THESIS_QUADROTOR
+    navigator: NavigatorParams = field(default_factory=NavigatorParams)
+    tlog_path: str | None = None
+    record_path: str | None = None
+    duration_s: float | None = None
+
+
+class _Vehicle:
+    """The commander's Vehicle: the guidance, with the wire numbering of the mission protocol."""
+
+    def __init__(self, guidance: Guidance, missions: MissionProtocol):
+        self._g = guidance
+        self._m = missions
+
+    def __getattr__(self, name):
+        return getattr(self._g, name)
+
+    def set_mission_current(self, seq: int) -> tuple[bool, str]:
+        return self._g.set_mission_current(self._m.from_wire_seq(seq))
+
+
+class AutopilotRuntime:
+    """The offboard autopilot: a simulator link, a ground-station endpoint and the one loop."""
+
+    def __init__(self, config: RuntimeConfig | None = None):
+        self.config = cfg = config if config is not None else RuntimeConfig()
+        self.dt = 1.0 / cfg.control_hz
+        self._nav_base = cfg.navigator
+        self._gains_base = CascadeGains(dt=self.dt)
+        self.controller = QuadrotorCascade(cfg.controller_params, self._gains_base)
+        self.guidance = Guidance(cfg.home, cfg.navigator)
+        self.missions = MissionProtocol(home=cfg.home)
+        self.params = ParameterTable(default_specs(cfg.navigator, self._gains_base))
+        self.telemetry = Telemetry()
+        self.offboard = OffboardReceiver(home=cfg.home)
+        self.failsafe = GcsFailsafe()
+        self.commander = Commander(
+            _Vehicle(self.guidance, self.missions), self.telemetry, self.offboard
+        )
+        self._apply_params(self.params.take_changes())
+        self._tlog = TlogWriter(cfg.tlog_path) if cfg.tlog_path else None
+        self.endpoint = GroundStationEndpoint.open(
+            cfg.gcs_urls,
+            [
+                self.commander,
+                self.telemetry,
+                self.missions,
+                self.params,
+                self.offboard,
+                self.failsafe,
+            ],
+            tlog=self._tlog,
+        )
+        self.sim = SimulatorLink(
+            cfg.sim_url, cfg.sim_timeout_s, connect_timeout_s=cfg.connect_timeout_s, home=cfg.home
+        )
+        self._mission_version = self.missions.mission_version
+        self._record: dict[str, list] = {
+            k: []
+            for k in (
+                "time_usec",
+                "state",
+                "u",
+                "setpoint",
+                "cruising",
+                "mission_seq",
+                "saturated",
+                "armed",
+            )
+        }
+        self.reached: list[int] = []
+        self.steps = 0
+
+    # --- the loop ------------------------------------------------------------------------------
+
+    def run(self) -> None:
+        """Fly until the simulator goes away, ``duration_s`` of sim time, or an interrupt."""
+        cfg = self.config
+        self.sim.connect()
+        zeros = np.zeros(4)
+        while True:
+            step = self.sim.receive_state()  # 1. state
+            t_sim, t_wall, x = step.time_s, time.monotonic(), step.state
+            self.endpoint.poll(t_sim, t_wall)  # 2. ground stations
+            out = self._sync()
+            g = self.guidance.step(x, self.dt, self.offboard.setpoint)  # 3. guidance
+            flying = g.armed and g.setpoint is not None
+            if flying and not self._was_flying:
+                self.controller.reset()
+            self._was_flying = flying
+            u = self.controller.step(x, g.setpoint, self.dt) if flying else zeros  # 4.
+            u = self._gate(u, g.armed, flying)  # 5. safety gate
+            self.sim.send_actuators(u, step.time_usec, g.armed)  # 6. actuators
+            out += self._report(g)
+            self.telemetry.update(self._snapshot(t_sim, x, u, g))
+            self.endpoint.send(out)
+            self._log(step.time_usec, x, u, g, flying)
+            self.steps += 1
+            if cfg.duration_s is not None and t_sim >= cfg.duration_s:
+                return
+
+    _was_flying = False
+
+    def _gate(self, u: np.ndarray, armed: bool, flying: bool) -> np.ndarray:
+        if not (armed and flying) or not np.all(np.isfinite(u)):
+            return np.zeros(4)
+        return np.clip(u, 0.0, 100.0)
+
+    # --- keeping the pieces in step ------------------------------------------------------------
+
+    def _sync(self) -> list:
+        out: list = []
+        changes = self.params.take_changes()
+        if changes:
+            out += self._apply_params(changes)
+        if self.missions.mission_version != self._mission_version:
+            self._mission_version = self.missions.mission_version
+            self.guidance.set_mission(self.missions.active_mission)
+        seq = self.missions.take_requested_current()
+        if seq is not None:
+            ok, reason = self.guidance.set_mission_current(self.missions.from_wire_seq(seq))
+            if not ok:
+                out += statustext(mavlink.MAV_SEVERITY_WARNING, reason)
+        for ev in self.failsafe.take_events():
+            if isinstance(ev, GcsLinkLost):
+                out += self.commander.apply_failsafe(ev.action)
+            elif isinstance(ev, GcsLinkRegained):
+                out += self.commander.clear_failsafe()
+        return out
+
+    def _apply_params(self, changes) -> list:
+        values = self.params.values
+        self.guidance.set_navigator_params(to_navigator_params(values, self._nav_base))
+        self.offboard.loss_timeout_s = float(values["COM_OF_LOSS_T"])
+        self.failsafe.timeout_s = float(values["COM_DL_LOSS_T"])
+        self.failsafe.action = _ACTIONS[DataLinkLossAction(int(values["NAV_DLL_ACT"]))]
+        gains = to_cascade_gains(values, self._gains_base)
+        if gains != self.controller.gains:
+            try:
+                self.controller = QuadrotorCascade(self.config.controller_params, gains)
+            except DesignError as exc:
+                return statustext(mavlink.MAV_SEVERITY_ERROR, f"controller not changed: {exc}")
+        return []
+
+    def _report(self, g) -> list:
+        out: list = []
+        for ev in g.events:
+            if isinstance(ev, ItemReached):
+                self.reached.append(ev.seq)
+                out.append(self.missions.item_reached_msg(ev.seq))
+            elif isinstance(ev, CurrentItemChanged):
+                out.append(self.missions.mission_current_msg(ev.seq))
+            elif isinstance(ev, MissionComplete):
+                out += statustext(mavlink.MAV_SEVERITY_INFO, "mission complete")
+            elif isinstance(ev, ModeChanged):
+                out += self.commander.notify_mode(FlightMode[ev.mode.name], ev.reason)
+        if not g.armed and self.commander.armed:
+            out += self.commander.notify_armed(False, "landed: disarmed")
+        return out
+
+    def _snapshot(self, t_sim: float, x: np.ndarray, u: np.ndarray, g) -> VehicleSnapshot:
+        mission = self.guidance.mission
+        seq = g.mission_seq
+        return VehicleSnapshot(
+            sim_time_s=t_sim,
+            state=x,
+            home=self.config.home,
+            armed=self.commander.armed,
+            mode=self.commander.mode,
+            landed_state=int(g.landed_state),
+            u_v2=u,
+            mission_current=self.missions.to_wire_seq(seq) if seq is not None else 0,
+            mission_total=len(mission.items) if mission is not None else 0,
+            mission_state=int(g.mission_state if mission is not None else MissionState.NO_MISSION),
+            failsafe=self.commander.failsafe,
+        )
+
+    def _log(self, time_usec: int, x, u, g, flying: bool) -> None:
+        if self.config.record_path is None:
+            return
+        r = self._record
+        r["time_usec"].append(time_usec)
+        r["state"].append(x)
+        r["u"].append(u)
+        r["setpoint"].append(g.setpoint.position_ned if g.setpoint is not None else x[:3])
+        r["cruising"].append(g.phase == NavPhase.CRUISE)
+        r["mission_seq"].append(-1 if g.mission_seq is None else g.mission_seq)
+        r["saturated"].append(flying and self.controller.last_saturated)
+        r["armed"].append(g.armed)
+
+    def close(self) -> None:
+        """Write the record, close the links and the log."""
+        if self.config.record_path is not None:
+            r = self._record
+            np.savez(
+                self.config.record_path,
+                **{k: np.array(v) for k, v in r.items()},
+                reached=np.array(self.reached, dtype=int),
+            )
+        self.sim.close()
+        self.endpoint.close()
+        if self._tlog is not None:
+            self._tlog.close()
+
+
+# --- uautopilot run --------------------------------------------------------------------------
+
+
+def _home(text: str) -> HomePosition:
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+        return HomePosition(lat, lon, alt)
+    except (ValueError, UAutopilotError) as exc:
+        raise argparse.ArgumentTypeError(f"{text!r}: give LAT,LON,ALT_AMSL_M ({exc})") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="uautopilot run",
+        description="The offboard autopilot: connects to the simulator (`uautopilot sim`) "
+        "and serves ground stations over MAVLink (UDP to 127.0.0.1:14550 and :14540, "
+        "answering whoever talks to it).",
+    )
+    p.add_argument("--sim", default="tcp:127.0.0.1:4560", help="simulator link URL")
+    p.add_argument(
+        "--gcs",
+        action="append",
+        default=None,
+        metavar="URL",
+        help="ground-station link (repeatable; default udpout:127.0.0.1:14550 "
+        "and udpout:127.0.0.1:14540)",
+    )
+    p.add_argument(
+        "--home",
+        type=_home,
+        default=DEFAULT_HOME,
+        help="home LAT,LON,ALT_AMSL_M (must be the simulator's)",
+    )
+    p.add_argument("--rate-hz", type=float, default=250.0, help="control rate (250 Hz)")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=2.0,
+        help="seconds without a simulator state before giving up (2)",
+    )
+    p.add_argument("--tlog", default=None, metavar="FILE.tlog", help="MAVLink telemetry log")
+    p.add_argument(
+        "--record",
+        default=None,
+        metavar="FILE.npz",
+        help="write the per-step record (state, command, setpoint) at the end",
+    )
+    p.add_argument("--duration", type=float, default=None, help="stop after this sim time (s)")
+    return p
+
+
+class _Stopped(Exception):
+    """SIGTERM: the process was asked to stop (by `uautopilot sitl` at the end of a flight)."""
+
+
+def _stop(signum, frame) -> None:
+    raise _Stopped
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``uautopilot run``: 0 at --duration, 1 when the simulator stops or closes, 2 bad input."""
+    args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _stop)
+    try:
+        config = RuntimeConfig(
+            sim_url=args.sim,
+            gcs_urls=tuple(args.gcs) if args.gcs else DEFAULT_GCS_URLS,
+            home=args.home,
+            control_hz=args.rate_hz,
+            sim_timeout_s=args.timeout,
+            tlog_path=args.tlog,
+            record_path=args.record,
+            duration_s=args.duration,
+        )
+        runtime = AutopilotRuntime(config)
+    except (UAutopilotError, LinkError, OSError) as exc:
+        print(f"uautopilot run: {exc}", file=sys.stderr)
+        return 2
+    status = 0
+    try:
+        print(f"autopilot: connecting to the simulator at {args.sim}", flush=True)
+        runtime.run()
+    except SimulatorLinkError as exc:
+        print(f"uautopilot run: {exc}", file=sys.stderr)
+        status = 1
+    except _Stopped:
+        status = 0
+    except KeyboardInterrupt:
+        status = 130
+    finally:
+        runtime.close()
+    return status
