@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -340,7 +341,8 @@ def _stop(signum, frame) -> None:
 def main(argv: list[str] | None = None) -> int:
     """``uautopilot run``: 0 at --duration, 1 when the simulator stops or closes, 2 bad input."""
     args = build_parser().parse_args(argv)
-    signal.signal(signal.SIGTERM, _stop)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _stop)  # stop cleanly (and write --record)
     try:
         config = RuntimeConfig(
             sim_url=args.sim,

@@ -13,26 +13,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mavlink_bridge import hil_codec
 from sim.quadrotor import QuadrotorSim, WindModel
 from uautopilot.errors import InvalidInputError
-from uautopilot.flight_metrics import (
-    FlightSummary,
-    cross_track_errors,
-    settle_time,
-    straight_legs,
-    tilt_deg,
-)
+from uautopilot.flight_metrics import FlightSummary, summarise
+from uautopilot.guidance import Guidance
 from uautopilot.mission import Mission, to_local
 from uautopilot.navigator import (
     ItemReached,
     MissionComplete,
-    Navigator,
     NavigatorParams,
     NavPhase,
-    VehicleStateNed,
 )
 from uautopilot.quadrotor.cascade import CascadeGains, QuadrotorCascade
-from uautopilot.quadrotor.dynamics import ATT, POS, PSI, VEL
+from uautopilot.quadrotor.dynamics import POS
 from uautopilot.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 
 
@@ -138,20 +132,26 @@ def fly_mission(
     mission: Mission, config: FlightConfig | None = None, controller=None
 ) -> FlightResult:
     """Fly ``mission`` from the ground at home; ``controller`` defaults to the U-state-space
-    cascade built from ``config.controller_params`` (any ``step(state, setpoint, dt) -> u``)."""
+    cascade built from ``config.controller_params`` (any ``step(state, setpoint, dt) -> u``).
+
+    The loop is the MAVLink runtime's (``mavlink_bridge.runtime``) with direct calls: the same
+    guidance, the state as the simulator link reports it (``hil_codec.measure``: float32) and
+    the command as the simulator applies it (``hil_codec.measure_actuators``), so an
+    in-process flight and a SITL flight over MAVLink are the same simulation.
+    """
     cfg = config if config is not None else FlightConfig()
     dt = cfg.dt
     if controller is None:
         controller = QuadrotorCascade(cfg.controller_params, CascadeGains(dt=dt))
     plant = QuadrotorSim(cfg.plant_params, substeps=cfg.substeps, ground_z_m=0.0, wind=cfg.wind)
-    nav = Navigator(to_local(mission), cfg.navigator)
+    guidance = Guidance(mission.home, cfg.navigator)
+    guidance.set_mission(mission)
     timeout = (
         cfg.timeout_s
         if cfg.timeout_s is not None
         else 3.0 * _nominal_duration(mission, cfg.navigator)
     )
     n_steps = math.ceil(timeout / dt)
-    n_items = len(mission.items)
 
     states = np.zeros((n_steps, 12))
     commands = np.zeros((n_steps, 4))
@@ -160,64 +160,63 @@ def fly_mission(
     cruising = np.zeros(n_steps, dtype=bool)
     item_index = np.zeros(n_steps, dtype=int)
     events: list[tuple[float, str]] = []
-    reached: set[int] = set()
+    reached: list[int] = []
+    zeros = np.zeros(4)
 
     x = np.zeros(12)
-    armed = False
     takeoff_t = math.nan
     completed = False
     reason = "timeout"
     k = -1
     for k in range(n_steps):
-        # --- the main loop: state -> navigator -> controller -> safety gate -> plant ----------
+        # --- the main loop: state -> guidance -> controller -> safety gate -> plant ----------
         t = k * dt
-        view = VehicleStateNed(x[POS], x[VEL], float(x[PSI]), landed=None, armed=armed)
-        out = nav.step(view, dt)
-        if out.arm_request and not out.disarm_request and not armed:
-            armed = True
-            takeoff_t = t
+        y = hil_codec.measure(x)  # the state as the vehicle link reports it
+        if k == 1:  # the ground station arms and starts the mission (after a first state)
+            for ok, why in (guidance.can_arm(False), guidance.start_mission()):
+                if not ok:
+                    raise InvalidInputError(f"the mission cannot start: {why}")
+            guidance.set_armed(True)
             events.append((t, "armed"))
-        u = controller.step(x, out.setpoint, dt) if armed else np.zeros(4)
-        if out.disarm_request:
-            armed = False
-            u = np.zeros(4)
+        g = guidance.step(y, dt)
+        flying = g.armed and g.setpoint is not None
+        if flying and math.isnan(takeoff_t):
+            takeoff_t = t
+        u = controller.step(y, g.setpoint, dt) if flying else zeros
+        u = hil_codec.measure_actuators(u if np.isfinite(u).all() else zeros)
         x = plant.step(x, u, dt)
         # --- record --------------------------------------------------------------------------
-        states[k], commands[k], setpoints[k] = x, u, out.setpoint.position_ned
-        saturated[k] = _saturated(controller, u, armed)
-        cruising[k] = out.phase == NavPhase.CRUISE
-        item_index[k] = out.item_index
-        for ev in out.events:
+        states[k], commands[k] = x, u
+        setpoints[k] = g.setpoint.position_ned if g.setpoint is not None else y[POS]
+        saturated[k] = flying and _saturated(controller, u, True)
+        cruising[k] = g.phase == NavPhase.CRUISE
+        item_index[k] = -1 if g.mission_seq is None else g.mission_seq
+        for ev in g.events:
             if isinstance(ev, ItemReached):
-                reached.add(ev.seq)
+                reached.append(ev.seq)
             label = type(ev).__name__ + (f" {ev.seq}" if hasattr(ev, "seq") else "")
             events.append((t + dt, label))
         if not np.isfinite(x).all():
             reason = "state became NaN or Inf"
             break
-        if any(isinstance(ev, MissionComplete) for ev in out.events):
+        if any(isinstance(ev, MissionComplete) for ev in g.events):
             completed = True
             reason = "mission complete"
             break
     n = k + 1
-    pos = states[:n, POS]
-    legs = straight_legs(cruising[:n], item_index[:n], setpoints[:n])
-    xt = cross_track_errors(pos, setpoints[:n], legs)
-    flying = commands[:n].any(axis=1)
-    summary = FlightSummary(
+    summary = summarise(
+        states=states[:n],
+        commands=commands[:n],
+        setpoints=setpoints[:n],
+        saturated=saturated[:n],
+        cruising=cruising[:n],
+        item_index=item_index[:n],
+        dt=dt,
+        reached=reached,
+        items_total=len(mission.items),
         completed=completed,
         reason=reason,
-        items_reached=len(reached),
-        items_total=n_items,
-        flight_time_s=(n * dt - takeoff_t) if math.isfinite(takeoff_t) else 0.0,
-        sim_time_s=n * dt,
-        cross_track_rms_m=float(np.sqrt(np.mean(xt**2))) if xt.size else math.nan,
-        cross_track_max_m=float(xt.max()) if xt.size else math.nan,
-        max_tilt_deg=float(tilt_deg(states[:n, ATT]).max()),
-        saturation_share=float(saturated[:n][flying].mean()) if flying.any() else 0.0,
-        u_min_v2=float(commands[:n][flying].min()) if flying.any() else 0.0,
-        u_max_v2=float(commands[:n][flying].max()) if flying.any() else 0.0,
-        settle_time_s=settle_time(pos, setpoints[:n], legs, dt),
+        takeoff_time_s=takeoff_t,
     )
     return FlightResult(
         summary=summary,

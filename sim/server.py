@@ -33,6 +33,7 @@ import argparse
 import math
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from typing import Protocol
@@ -517,7 +518,8 @@ def main(argv: list[str] | None = None) -> int:
     closed the link (the message names it), 2 on bad options.
     """
     args = build_parser().parse_args(argv)
-    signal.signal(signal.SIGTERM, _interrupt)  # end cleanly (and write --record) when stopped
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _interrupt)  # stop cleanly (and write --record)
     try:
         ratio = args.physics_hz / args.rate_hz
         if not (math.isfinite(ratio) and ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):

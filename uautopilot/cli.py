@@ -94,6 +94,44 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     return 0 if result.summary.completed else 1
 
 
+def _cmd_sitl(args: argparse.Namespace) -> int:
+    from mavlink_bridge.gcs_client import VehicleError
+    from mavlink_bridge.link import LinkError
+    from mavlink_bridge.mission_files import load_mission
+    from mavlink_bridge.sitl import fly_sitl, serve
+    from uautopilot.errors import UAutopilotError
+
+    if args.mission is None:
+        print(
+            "uautopilot sitl: simulator on tcp 127.0.0.1:4560, autopilot streaming to udp "
+            "127.0.0.1:14550 and :14540; connect a ground station (Ctrl-C to stop)",
+            flush=True,
+        )
+        return serve(speed_factor=args.speed_factor if args.speed_factor is not None else 1.0)
+    try:
+        mission = load_mission(args.mission)
+        log = sys.stderr if args.verbose else None
+        result = fly_sitl(
+            mission,
+            speed_factor=args.speed_factor,
+            timeout_s=args.timeout,
+            tlog_path=args.tlog,
+            log=log,
+        )
+    except UAutopilotError as exc:
+        print(f"uautopilot sitl: {exc}", file=sys.stderr)
+        return 2
+    except (VehicleError, LinkError) as exc:
+        print(f"uautopilot sitl: {exc}", file=sys.stderr)
+        return 1
+    _print_summary(result.summary, args.json)
+    return 0 if result.summary.completed else 1
+
+
+#: Subcommands that are whole programs of their own (their options are theirs).
+_PROGRAMS = {"sim": "sim.server", "run": "mavlink_bridge.runtime"}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="uautopilot",
@@ -153,10 +191,48 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the trajectory to FILE.csv or FILE.npz",
     )
     fly.set_defaults(func=_cmd_fly)
+
+    sub.add_parser(
+        "sim", help="the lockstep simulator server (TCP 4560); see sim --help", add_help=False
+    )
+    sub.add_parser("run", help="the offboard autopilot runtime; see run --help", add_help=False)
+    sitl = sub.add_parser(
+        "sitl",
+        help="simulator + autopilot as two processes over MAVLink; with MISSION, fly it",
+        description="Start the simulator and the autopilot as two processes talking MAVLink. "
+        "With MISSION: upload it through the mission protocol, arm, fly, land, print the "
+        "same summary as `uautopilot fly` (exit 0 only if the mission completed). Without: "
+        "wait for an external ground station on the PX4 SITL ports until Ctrl-C.",
+    )
+    sitl.add_argument("mission", nargs="?", default=None, help="mission file (.plan, .waypoints)")
+    sitl.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    sitl.add_argument(
+        "--speed-factor",
+        type=_positive,
+        default=None,
+        help="pace the simulation at this multiple of real time (default: "
+        "lockstep as fast as possible with a mission, 1 without)",
+    )
+    sitl.add_argument(
+        "--timeout", type=_positive, default=None, help="wall-clock limit in s for the flight (600)"
+    )
+    sitl.add_argument(
+        "--tlog",
+        default=None,
+        metavar="FILE.tlog",
+        help="write the autopilot's MAVLink telemetry log",
+    )
+    sitl.add_argument("--verbose", action="store_true", help="show the processes' output")
+    sitl.set_defaults(func=_cmd_sitl)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in _PROGRAMS:
+        import importlib
+
+        return importlib.import_module(_PROGRAMS[argv[0]]).main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     if not hasattr(args, "func"):

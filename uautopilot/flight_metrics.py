@@ -116,3 +116,42 @@ def tilt_deg(attitudes: np.ndarray) -> np.ndarray:
     """Angle between the body z axis and the vertical (deg) for ZYX Euler angles (K, 3)."""
     c = np.cos(attitudes[:, 0]) * np.cos(attitudes[:, 1])
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def summarise(
+    *,
+    states: np.ndarray,
+    commands: np.ndarray,
+    setpoints: np.ndarray,
+    saturated: np.ndarray,
+    cruising: np.ndarray,
+    item_index: np.ndarray,
+    dt: float,
+    reached: list[int],
+    items_total: int,
+    completed: bool,
+    reason: str,
+    takeoff_time_s: float,
+) -> FlightSummary:
+    """The summary of a flight from its per-step record (row k: the state after step k, the
+    command and setpoint of step k), the same for in-process and SITL flights."""
+    n = len(states)
+    pos = states[:, 0:3]
+    legs = straight_legs(cruising, item_index, setpoints)
+    xt = cross_track_errors(pos, setpoints, legs)
+    flying = commands.any(axis=1)
+    return FlightSummary(
+        completed=completed,
+        reason=reason,
+        items_reached=len(set(reached)),
+        items_total=items_total,
+        flight_time_s=(n * dt - takeoff_time_s) if math.isfinite(takeoff_time_s) else 0.0,
+        sim_time_s=n * dt,
+        cross_track_rms_m=float(np.sqrt(np.mean(xt**2))) if xt.size else math.nan,
+        cross_track_max_m=float(xt.max()) if xt.size else math.nan,
+        max_tilt_deg=float(tilt_deg(states[:, 6:9]).max()) if n else 0.0,
+        saturation_share=float(saturated[flying].mean()) if flying.any() else 0.0,
+        u_min_v2=float(commands[flying].min()) if flying.any() else 0.0,
+        u_max_v2=float(commands[flying].max()) if flying.any() else 0.0,
+        settle_time_s=settle_time(pos, setpoints, legs, dt),
+    )
