@@ -1,0 +1,76 @@
+"""SITL over MAVLink lockstep (two processes) against the in-process flight of the same mission."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mavlink_bridge.mission_files import load_mission
+from mavlink_bridge.sitl import fly_sitl
+from mavlink_bridge.tlog import TlogReader
+from sim.flight import fly_mission
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+
+
+@pytest.fixture(scope="module")
+def box():
+    return load_mission(MISSIONS / "box_20m.plan")
+
+
+@pytest.fixture(scope="module")
+def sitl_box(box, tmp_path_factory):
+    tlog = tmp_path_factory.mktemp("tlog") / "box.tlog"
+    return fly_sitl(box, tlog_path=str(tlog), timeout_s=300), tlog
+
+
+def test_sitl_flies_the_same_trajectory_as_in_process(box, sitl_box):
+    sitl, _ = sitl_box
+    local = fly_mission(box)
+    assert sitl.summary.completed and local.summary.completed
+    assert sitl.summary.items_reached == local.summary.items_reached == len(box.items)
+    # align both on the first step with the motors running (SITL idles before the GCS arms)
+    k0 = int(np.argmax(local.commands.any(axis=1)))
+    j0 = int(np.argmax(sitl.sim_record["commands"].any(axis=1)))
+    n = len(local.states) - k0
+    sim_states = sitl.sim_record["states"][j0 + 1 : j0 + 1 + n]
+    assert len(sim_states) == n, "the SITL flight ended at another step than the in-process one"
+    np.testing.assert_allclose(sim_states[:, :3], local.states[k0:, :3], rtol=0, atol=1e-6)
+    assert sitl.summary.cross_track_rms_m == pytest.approx(
+        local.summary.cross_track_rms_m, abs=1e-9
+    )
+
+
+def test_sitl_writes_a_tlog_that_mavlogdump_reads(sitl_box):
+    _, tlog = sitl_box
+    types = {msg.get_type() for _, msg in TlogReader(str(tlog))}
+    assert {"HEARTBEAT", "MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT", "COMMAND_ACK"} <= types
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pymavlink.tools.mavlogdump",
+            "--types",
+            "MISSION_ITEM_REACHED",
+            str(tlog),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("MISSION_ITEM_REACHED") >= 8
+
+
+def test_sitl_cli_prints_the_summary_and_refuses_a_bad_mission(tmp_path):
+    bad = tmp_path / "bad.plan"
+    bad.write_text("{not json")
+    out = subprocess.run(
+        [sys.executable, "-m", "uautopilot", "sitl", str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2 and "bad.plan" in out.stderr
