@@ -27,7 +27,7 @@ import numpy as np
 from mavlink_bridge.commander import Commander
 from mavlink_bridge.endpoint import DEFAULT_GCS_URLS, GroundStationEndpoint
 from mavlink_bridge.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
-from mavlink_bridge.link import LinkError, mavlink
+from mavlink_bridge.link import LinkError, LossModel, mavlink
 from mavlink_bridge.mission_protocol import MissionProtocol
 from mavlink_bridge.modes import FlightMode
 from mavlink_bridge.offboard import OffboardReceiver
@@ -79,6 +79,9 @@ class RuntimeConfig:
     tlog_path: str | None = None
     record_path: str | None = None
     duration_s: float | None = None
+    #: test option: drop this fraction of the ground-station frames each way (seeded)
+    gcs_loss: float = 0.0
+    gcs_loss_seed: int = 0
 
 
 class _Vehicle:
@@ -126,6 +129,7 @@ class AutopilotRuntime:
                 self.failsafe,
             ],
             tlog=self._tlog,
+            loss=LossModel(cfg.gcs_loss, cfg.gcs_loss_seed) if cfg.gcs_loss else None,
         )
         self.sim = SimulatorLink(
             cfg.sim_url, cfg.sim_timeout_s, connect_timeout_s=cfg.connect_timeout_s, home=cfg.home
