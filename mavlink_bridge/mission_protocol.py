@@ -54,11 +54,11 @@ handled; every reply carries the requester's system and component ids as its tar
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, fields
 
 from mavlink_bridge.link import mavlink
+from mavlink_bridge.telemetry import statustext
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission import (
     GLOBAL_FRAMES,
@@ -75,13 +75,10 @@ from uautopilot.mission import (
 #: MISSION_ITEM_INT x / y value meaning "not given" (MAVLink); read as NaN.
 INT32_MAX = 2**31 - 1
 _UINT16_MAX = 65535
-_TEXT_MAX = 50  # STATUSTEXT text field
-_TEXT_CHUNKS_MAX = 6  # longer texts are cut (300 characters)
 
 MISSION_TYPE = mavlink.MAV_MISSION_TYPE_MISSION
 _EMPTY_TYPES = frozenset({mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY})
 
-_TEXT_IDS = itertools.count(1)
 
 
 def addressed_to(msg, system_id: int, component_id: int) -> bool:
@@ -94,28 +91,6 @@ def addressed_to(msg, system_id: int, component_id: int) -> bool:
 def sender_of(msg) -> tuple[int, int]:
     """(system id, component id) that sent a decoded message."""
     return (msg.get_srcSystem(), msg.get_srcComponent())
-
-
-def statustext(severity: int, text: str) -> list:
-    """STATUSTEXT messages for ``text``: one if it fits in 50 characters, else MAVLink 2 chunks.
-
-    Chunks share a non-zero id and count chunk_seq from 0; the last chunk holds a NUL (an empty
-    chunk is added when the text fills the last one exactly). Non-ASCII characters become '?'.
-    """
-    data = text.encode("ascii", "replace")
-    if len(data) <= _TEXT_MAX:
-        return [mavlink.MAVLink_statustext_message(severity, data, 0, 0)]
-    limit = _TEXT_MAX * _TEXT_CHUNKS_MAX - 1
-    if len(data) > limit:
-        data = data[: limit - 3] + b"..."
-    chunks = [data[i : i + _TEXT_MAX] for i in range(0, len(data), _TEXT_MAX)]
-    if len(chunks[-1]) == _TEXT_MAX:
-        chunks.append(b"")
-    text_id = next(_TEXT_IDS) % _UINT16_MAX + 1
-    return [
-        mavlink.MAVLink_statustext_message(severity, chunk, text_id, seq)
-        for seq, chunk in enumerate(chunks)
-    ]
 
 
 def _nan_key(value: float):
