@@ -437,7 +437,8 @@ class SimulatorServer:
     @property
     def record(self) -> SimRecord:
         """The trajectory so far (also after an error)."""
-        n_state = len(self._states[0]) if self._states else 0
+        # before the first state (no autopilot came) the widths come from the vehicle
+        n_state = len(self._states[0]) if self._states else len(self.vehicle.initial_state())
         n_cmd = self.vehicle.n_command
         return SimRecord(
             time_usec=np.array(self._times, dtype=np.int64),
