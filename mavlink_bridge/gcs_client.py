@@ -14,7 +14,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
-from mavlink_bridge.link import Link, mavlink
+from mavlink_bridge.link import Link, LossModel, mavlink
 from mavlink_bridge.mission_protocol import WireItem
 from mavlink_bridge.modes import FlightMode
 from uautopilot.mission import Mission
@@ -50,9 +50,15 @@ class GroundStation:
         *,
         timeout_s: float = 5.0,
         vehicle_name: str = "autopilot",
+        loss: LossModel | None = None,
     ):
+        """``loss``: drop frames both ways on this side (tests of a lossy link)."""
         self.link = Link.open(
-            url, system_id=GCS_SYSTEM_ID, component_id=GCS_COMPONENT_ID, name=vehicle_name
+            url,
+            system_id=GCS_SYSTEM_ID,
+            component_id=GCS_COMPONENT_ID,
+            name=vehicle_name,
+            loss=loss,
         )
         self.timeout_s = timeout_s
         self.vehicle_name = vehicle_name
@@ -113,23 +119,39 @@ class GroundStation:
 
     # --- mission upload ------------------------------------------------------------------------
 
-    def upload(self, mission: Mission) -> None:
-        """Upload with the mission protocol; raises VehicleError with the vehicle's result."""
+    def upload(self, mission: Mission, *, resend_s: float = 0.5) -> None:
+        """Upload with the mission protocol; raises VehicleError with the vehicle's result.
+
+        On a lossy link the vehicle re-requests a lost item itself; what only the ground
+        station can repeat is its own last message: the MISSION_COUNT when no request comes,
+        the last item when the final MISSION_ACK does not come (the vehicle acknowledges a
+        repeated last item again). Either is resent after ``resend_s`` without a request.
+        """
         wire = [
             WireItem.from_message(_item_int(item, seq)) for seq, item in enumerate(mission.items)
         ]
-        count = mavlink.MAVLink_mission_count_message(1, 1, len(wire), 0)
-        self.link.send(count)
-        deadline = time.monotonic() + self.timeout_s
-        while time.monotonic() < deadline:
+        last_sent = mavlink.MAVLink_mission_count_message(1, 1, len(wire), 0)
+        self.link.send(last_sent)
+        sent_last_item = not wire
+        now = time.monotonic()
+        deadline, resend_at = now + self.timeout_s, now + resend_s
+        while (now := time.monotonic()) < deadline:
+            if now >= resend_at:
+                self.link.send(last_sent)
+                resend_at = now + resend_s
             for msg in self._pump(0.05):
                 kind = msg.get_type()
                 if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and msg.seq < len(wire):
-                    self.link.send(wire[msg.seq].to_message(msg.seq, (1, 1)))
-                    deadline = time.monotonic() + self.timeout_s
-                elif kind == "MISSION_ACK":
+                    last_sent = wire[msg.seq].to_message(msg.seq, (1, 1))
+                    self.link.send(last_sent)
+                    sent_last_item |= msg.seq == len(wire) - 1
+                    now = time.monotonic()
+                    deadline, resend_at = now + self.timeout_s, now + resend_s
+                elif kind == "MISSION_ACK" and msg.mission_type == mavlink.MAV_MISSION_TYPE_MISSION:
                     if msg.type == mavlink.MAV_MISSION_ACCEPTED:
-                        return
+                        if sent_last_item:
+                            return
+                        continue  # a late repeat of an earlier transfer's ACK
                     name = mavlink.enums["MAV_MISSION_RESULT"][msg.type].name
                     raise VehicleError(
                         f"{self.vehicle_name} refused the mission: {name}; "
