@@ -346,9 +346,8 @@ class SimulatorServer:
                 self._times.append(t_usec)
                 self._states.append(x)
                 last = n_steps is not None and k >= n_steps
-                try:
-                    for msg in vehicle.state_messages(t_usec, x, previous, dt, gps):
-                        self._send(link, msg, t_usec)
+                try:  # the step's messages in one write: the autopilot wakes up once
+                    self._send(link, vehicle.state_messages(t_usec, x, previous, dt, gps), t_usec)
                 except AutopilotLinkError as exc:
                     if not (last and exc.reason == "closed"):
                         raise
@@ -365,9 +364,9 @@ class SimulatorServer:
             self.wall_time_s = time.perf_counter() - wall0
         return self.record
 
-    def _send(self, link: Link, msg, t_usec: int) -> None:
+    def _send(self, link: Link, msgs: list, t_usec: int) -> None:
         try:
-            link.send(msg)
+            link.send_many(msgs)
         except LinkClosed as exc:
             raise AutopilotLinkError(
                 f"{self.peer_name} closed the connection (at sim time {t_usec * 1e-6:.3f} s)",
