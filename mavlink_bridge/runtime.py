@@ -182,7 +182,13 @@ class AutopilotRuntime:
     _was_flying = False
 
     def _gate(self, u: np.ndarray, armed: bool, flying: bool) -> np.ndarray:
-        if not (armed and flying) or not np.all(np.isfinite(u)):
+        if not (armed and flying):
+            return np.zeros(4)
+        if len(u) == 4:  # the common case without numpy calls: all four within [0, 100]
+            a, b, c, d = u.tolist()
+            if 0.0 <= a <= 100.0 and 0.0 <= b <= 100.0 and 0.0 <= c <= 100.0 and 0.0 <= d <= 100.0:
+                return u.copy()  # what np.clip returns for it (-0.0 stays -0.0); NaN fails
+        if not np.all(np.isfinite(u)):
             return np.zeros(4)
         return np.clip(u, 0.0, 100.0)
 
@@ -196,9 +202,9 @@ class AutopilotRuntime:
         if self.missions.mission_version != self._mission_version:
             self._mission_version = self.missions.mission_version
             self.guidance.set_mission(self.missions.active_mission)
-        seq = self.missions.take_requested_current()
+        seq = self.missions.take_requested_current()  # already an item number (1..N)
         if seq is not None:
-            ok, reason = self.guidance.set_mission_current(self.missions.from_wire_seq(seq))
+            ok, reason = self.guidance.set_mission_current(seq)
             if not ok:
                 out += statustext(mavlink.MAV_SEVERITY_WARNING, reason)
         for ev in self.failsafe.take_events():
@@ -228,8 +234,9 @@ class AutopilotRuntime:
             if isinstance(ev, ItemReached):
                 self.reached.append(ev.seq)
                 out.append(self.missions.item_reached_msg(ev.seq))
-            elif isinstance(ev, CurrentItemChanged):
-                out.append(self.missions.mission_current_msg(ev.seq))
+            elif isinstance(ev, CurrentItemChanged):  # state and mode as telemetry reports them
+                mode = 1 if self.commander.mode is FlightMode.MISSION else 2
+                out.append(self.missions.mission_current_msg(ev.seq, g.mission_state, mode))
             elif isinstance(ev, MissionComplete):
                 out += statustext(mavlink.MAV_SEVERITY_INFO, "mission complete")
             elif isinstance(ev, ModeChanged):
