@@ -46,6 +46,7 @@ from enum import IntEnum
 import numpy as np
 
 from mavlink_bridge import modes
+from mavlink_bridge.hil_codec import local_to_geodetic
 from mavlink_bridge.link import mavlink
 from mavlink_bridge.modes import FlightMode
 from uautopilot.errors import InvalidInputError
@@ -177,9 +178,20 @@ class VehicleSnapshot:
         return round(self.sim_time_s * 1e6)
 
     def geodetic(self) -> tuple[float, float, float]:
-        """(lat_deg, lon_deg, alt_amsl_m) of the vehicle (uautopilot.mission.ned_to_geodetic)."""
-        n, e, d = (float(v) for v in self.state[0:3])
-        return ned_to_geodetic(n, e, d, self.home)
+        """(lat_deg, lon_deg, alt_amsl_m) of the vehicle: the inverse of
+        ``uautopilot.mission.geodetic_to_ned``, computed once per snapshot.
+
+        ``hil_codec.local_to_geodetic`` (Newton steps, to 0.1 mm: ~15x cheaper than
+        ``mission.ned_to_geodetic``, which stays the fallback far from home)."""
+        cached = self.__dict__.get("_geodetic")
+        if cached is None:
+            n, e, d = (float(v) for v in self.state[0:3])
+            try:
+                cached = local_to_geodetic(n, e, d, self.home)
+            except InvalidInputError:  # too far from home for the Newton steps
+                cached = ned_to_geodetic(n, e, d, self.home)
+            object.__setattr__(self, "_geodetic", cached)
+        return cached
 
 
 @dataclass(frozen=True)
@@ -330,7 +342,7 @@ def local_position_ned(s: VehicleSnapshot):
 
 
 def global_position_int(s: VehicleSnapshot):
-    """Position from pymap3d (ned_to_geodetic), altitudes in mm, velocity NED cm/s, heading."""
+    """Position from ``geodetic()``, altitudes in mm, velocity NED cm/s, heading."""
     lat, lon, alt = s.geodetic()
     vn, ve, vd = (float(v) for v in s.state[3:6])
     return mavlink.MAVLink_global_position_int_message(
@@ -431,7 +443,7 @@ def battery_status(s: VehicleSnapshot):
 
 
 def vfr_hud(s: VehicleSnapshot):
-    _, _, alt = s.geodetic()
+    alt = s.home.alt_amsl_m - float(s.state[2])  # geodetic()'s altitude, without lat/lon
     speed = math.hypot(float(s.state[3]), float(s.state[4]))
     throttle = 100.0 * float(np.mean(s.u_v2)) / s.u_max_v2
     return mavlink.MAVLink_vfr_hud_message(
@@ -577,6 +589,9 @@ class Telemetry:
         self._last_sim: float | None = None
         self._last_heartbeat_wall: float | None = None
         self._heartbeat_key: tuple | None = None
+        self._heartbeat_args: tuple | None = None
+        self._heartbeat_msg = None
+        self._earliest_due: float | None = None  # no stream is due before this sim time
         self._sent_keys: dict[int, tuple] = {}
 
     # --- inputs ------------------------------------------------------------------------------
@@ -599,17 +614,18 @@ class Telemetry:
     # --- the schedule ------------------------------------------------------------------------
 
     def heartbeat(self):
+        """The HEARTBEAT of the current snapshot (the same object while it says the same:
+        ``tick`` asks for it every step)."""
         s = self._snapshot
         if s is None:
-            return modes.heartbeat(
-                self.vehicle_type,
-                modes.GROUND_IDLE_MODE,
-                False,
-                modes.mav_state(False, ready=False),
-            )
-        return modes.heartbeat(
-            self.vehicle_type, s.mode, s.armed, modes.mav_state(s.armed, s.failsafe)
-        )
+            args = (modes.GROUND_IDLE_MODE, False, modes.mav_state(False, ready=False))
+        else:
+            args = (s.mode, s.armed, modes.mav_state(s.armed, s.failsafe))
+        args = (self.vehicle_type, *args)
+        if args != self._heartbeat_args:
+            self._heartbeat_msg = modes.heartbeat(*args)
+            self._heartbeat_args = args
+        return self._heartbeat_msg
 
     def tick(self, now_sim: float | None, now_wall: float) -> list:
         """The messages due now. ``now_sim`` None: no simulation time yet (heartbeat only)."""
@@ -618,8 +634,10 @@ class Telemetry:
         if now_sim is not None and self._last_sim is not None and now_sim < self._last_sim:
             for stream in self._streams.values():  # the simulation restarted
                 stream.next_due = None
+            self._earliest_due = None
         heartbeat_sent = False
-        if now_sim is not None:
+        earliest = self._earliest_due
+        if now_sim is not None and (earliest is None or now_sim + self._EPS_S >= earliest):
             self._last_sim = now_sim
             for message_id, stream in self._streams.items():
                 if message_id != hb_id and self._snapshot is None:
@@ -631,6 +649,9 @@ class Telemetry:
                 else:
                     out.append(BUILDERS[message_id](self._snapshot))
                     self._sent_keys[message_id] = _change_key(message_id, self._snapshot)
+            self._earliest_due = self._next_due()
+        elif now_sim is not None:
+            self._last_sim = now_sim  # no stream is due before ``earliest``: none to check
         heartbeat = self.heartbeat()
         key = (heartbeat.base_mode, heartbeat.custom_mode, heartbeat.system_status)
         if (
@@ -651,6 +672,18 @@ class Telemetry:
                     out.append(BUILDERS[message_id](self._snapshot))
                     self._sent_keys[message_id] = key
         return out
+
+    def _next_due(self) -> float | None:
+        """The earliest next_due of the enabled streams (None: one is due at the next tick)."""
+        earliest = None
+        for stream in self._streams.values():
+            if stream.interval_s is None:
+                continue
+            if stream.next_due is None:
+                return None
+            if earliest is None or stream.next_due < earliest:
+                earliest = stream.next_due
+        return earliest
 
     def _due(self, stream: _Stream, now_sim: float) -> bool:
         if stream.interval_s is None:
@@ -697,6 +730,7 @@ class Telemetry:
                 f"set interval: param2 = {interval_us} us; give > 0, 0 (default) or -1 (off)",
             )
         stream.next_due = None  # first message at the next tick, then at the new interval
+        self._earliest_due = None
         return mavlink.MAV_RESULT_ACCEPTED, ""
 
     def request_message(self, message_id: int, param2: float = math.nan) -> tuple[int, list]:
