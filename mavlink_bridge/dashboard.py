@@ -61,7 +61,9 @@ Entity paths (``vehicle_time`` timeline unless static):
 ``plots/motors/saturated``         1 while armed with a motor at a limit, else 0
 ``plots/flight/airspeed``, ``groundspeed`` (m/s), ``altitude_amsl`` (m), ``climb`` (m/s),
 ``throttle_pct``                   VFR_HUD
-``plots/flight/alpha_deg``         AOA_SSA angle of attack (fixed wing, when sent)
+``plots/flight/alpha_deg``         angle of attack: NAMED_VALUE_FLOAT "alpha" or "AOA", in
+                                   degrees (the common dialect has no AoA message)
+``plots/named/<name>``             every NAMED_VALUE_FLOAT
 ``events``                         TextLog: vehicle found, mode changes, arming, failsafe
                                    (MAV_STATE CRITICAL/EMERGENCY), COMMAND_ACK, mission
                                    upload/download, MISSION_CURRENT changes,
@@ -141,6 +143,8 @@ LIMIT_MIN = "plots/motors/limit_min"
 LIMIT_MAX = "plots/motors/limit_max"
 SATURATED = "plots/motors/saturated"
 FLIGHT = "plots/flight"
+ALPHA = "plots/flight/alpha_deg"
+NAMED = "plots/named"
 
 
 def position_path(axis: str, kind: str = "actual") -> str:
@@ -198,6 +202,9 @@ _SEVERITY_LEVEL = {
 }
 _KINDS = ("actual", "desired", "setpoint")
 _KIND_COLORS = {"actual": [70, 140, 255], "desired": [255, 150, 40], "setpoint": [255, 150, 40]}
+_ALPHA_NAMES = ("alpha", "aoa", "alpha_deg")
+_GPI_WAIT_US = 1_000_000  # GPS positions if no LOCAL_POSITION_NED by then (vehicle time)
+_PAIR_US = 150_000  # a GLOBAL_POSITION_INT this close to a LOCAL_POSITION_NED pairs with it
 _MOTOR_SERVO_WAIT_US = 2_000_000  # SERVO_OUTPUT_RAW feeds the motors if no ACTUATOR_OUTPUT_STATUS
 # by then (vehicle time after the first SERVO_OUTPUT_RAW)
 
@@ -376,7 +383,7 @@ def blueprint(fixed_wing: bool = False) -> rrb.Blueprint:
         rrb.Grid(
             _series_view(f"{FLIGHT}/airspeed", "airspeed (m/s)"),
             _series_view(f"{FLIGHT}/altitude_amsl", "altitude AMSL (m)"),
-            _series_view(f"{FLIGHT}/alpha_deg", "alpha (deg)"),
+            _series_view(ALPHA, "alpha (deg)"),
             _series_view(attitude_path("roll_deg"), "bank (deg)"),
             _series_view(f"{FLIGHT}/throttle_pct", "throttle (%)"),
             _series_view(f"{FLIGHT}/climb", "climb (m/s)"),
@@ -424,29 +431,27 @@ def multirotor_model(arms: int, arm_length_m: float) -> tuple[list, list, list]:
     return strips, colors, rotors
 
 
-def aircraft_model(length_m: float = 15.0, span_m: float = 9.96) -> list[np.ndarray]:
-    """An aircraft outline in FRD (F-16 planform proportions: 15 m long, 9.96 m span): the
-    planform in the x-y plane and the fin above the tail (-z)."""
-    s, b = length_m / 15.0, span_m / 2.0
-    half = [
+def aircraft_model(scale: float = 1.0) -> list[np.ndarray]:
+    """An aircraft outline in FRD at F-16 size (15.0 m long, 9.96 m span; x forward, y right,
+    z down): the planform in the x-y plane (nose, wing, horizontal tail) and the fin above the
+    tail (-z). ``scale`` multiplies every length."""
+    right = [
         (7.5, 0.0),
         (2.0, 0.55),
         (0.5, 0.9),
-        (-3.0, b),
-        (-4.0, b),
+        (-3.0, 4.98),  # wing tip (half span 4.98 m)
+        (-4.0, 4.98),
         (-3.8, 0.9),
         (-5.2, 0.9),
-        (-7.0, 2.75),
-        (-7.6, 2.75),
-        (-7.5, 0.6),
+        (-7.0, 2.75),  # horizontal tail tip
+        (-7.5, 2.75),
+        (-7.4, 0.6),
         (-7.5, 0.0),
     ]
-    right = [(x * s, y * (1.0 if y <= 0.9 else span_m / 9.96)) for x, y in half]
     planform = right + [(x, -y) for x, y in reversed(right[:-1])]
-    outline = np.array([[x, y, 0.0] for x, y in planform])
-    fin = np.array([[-3.8, 0.0, 0.0], [-6.9, 0.0, -3.1], [-7.6, 0.0, -3.1], [-7.5, 0.0, 0.0]])
-    fin[:, :] *= [s, 1.0, s]
-    return [outline, fin]
+    outline = np.array([[x, y, 0.0] for x, y in planform]) * scale
+    fin = np.array([[-3.8, 0.0, 0.0], [-6.9, 0.0, -3.1], [-7.5, 0.0, -3.1], [-7.4, 0.0, 0.0]])
+    return [outline, fin * scale]
 
 
 # --- column buffers ---------------------------------------------------------------------------
@@ -568,10 +573,12 @@ class Dashboard:
         self._last_hb_t_us: int | None = None
         self._last_hb_wall: float | None = None
         self._link_lost = False
-        self._lost_at_wall: float | None = None
         self._position: tuple[float, float, float] | None = None
         self._quaternion_xyzw: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
         self._have_local = False
+        self._local_t_us = 0
+        self._gpi_pending: list[tuple[int, float, float, float]] = []
+        self._gpi_frame: _Reference | None = None  # the frame of GPS positions (no local one)
         self._home: _Reference | None = None
         self._origin: _Reference | None = None
         self._gpi_reference: _Reference | None = None
@@ -597,7 +604,7 @@ class Dashboard:
             "ACTUATOR_OUTPUT_STATUS": self._on_actuator_output,
             "SERVO_OUTPUT_RAW": self._on_servo_output,
             "VFR_HUD": self._on_vfr_hud,
-            "AOA_SSA": self._on_aoa_ssa,
+            "NAMED_VALUE_FLOAT": self._on_named_value_float,
             "MISSION_CURRENT": self._on_mission_current,
             "MISSION_ITEM_REACHED": self._on_item_reached,
             "STATUSTEXT": self._on_statustext,
@@ -647,7 +654,6 @@ class Dashboard:
             and now_wall - self._last_hb_wall > self.options.link_timeout_s
         ):
             self._lose_link(f"{now_wall - self._last_hb_wall:.1f} s of wall time")
-            self._lost_at_wall = self._last_hb_wall
 
     def note_damage(self, damage: TlogDamage) -> None:
         """A damaged .tlog region (``replay_tlog`` calls this where it is met)."""
@@ -674,6 +680,8 @@ class Dashboard:
         self._statustext.clear()
         if self._motor_source is None and self._servo_pending:
             self._use_servo_motors()
+        if self._gpi_pending:
+            self._use_gpi_positions()
         missing = self._missing()
         if missing:
             text = "this stream lacks: " + "; ".join(f"{m.what} (needs {m.needs})" for m in missing)
@@ -869,11 +877,10 @@ class Dashboard:
             self._link_lost = False
             gap = (
                 ""
-                if self._lost_at_wall is None
-                else f" after {now_wall - self._lost_at_wall:.1f} s"
+                if self._last_hb_wall is None
+                else f" after {now_wall - self._last_hb_wall:.1f} s"
             )
             self._event(f"link regained{gap}", rr.TextLogLevel.INFO)
-        self._lost_at_wall = None
         self._last_hb_wall = now_wall
         vtype, autopilot = int(msg.type), int(msg.autopilot)
         custom = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
@@ -914,9 +921,7 @@ class Dashboard:
         if vtype in _FIXED_WING_TYPES:
             self.rec.log(
                 BODY,
-                rr.LineStrips3D(
-                    [s * scale for s in aircraft_model()], colors=[[80, 170, 255]], radii=0.04
-                ),
+                rr.LineStrips3D(aircraft_model(scale), colors=[[80, 170, 255]], radii=0.04 * scale),
                 static=True,
             )
             self.rec.log(ROTORS, rr.Clear(recursive=False), static=True)
@@ -970,6 +975,8 @@ class Dashboard:
     def _on_local_position(self, msg, now_wall: float) -> None:
         t = self._at_ms(msg.time_boot_ms)
         self._have_local = True
+        self._local_t_us = t
+        self._gpi_pending.clear()  # LOCAL_POSITION_NED gives the position, not GPS
         self._new_position(t, (float(msg.x), float(msg.y), float(msg.z)))
 
     def _reference(self) -> _Reference | None:
@@ -980,36 +987,77 @@ class Dashboard:
         lat, lon, alt = msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1e3
         if lat == 0.0 and lon == 0.0:
             return  # no fix
+        if self._have_local:
+            if (
+                self._gpi_reference is None
+                and self._position is not None
+                and abs(t - self._local_t_us) <= _PAIR_US
+            ):  # a geodetic point paired with the local position of the same moment
+                self._gpi_reference = _Reference(
+                    HomePosition(lat, lon, alt), self._position, "GLOBAL_POSITION_INT"
+                )
+                if self._items is not None:
+                    self._draw_mission()
+            return
+        if self._gpi_frame is not None:  # no LOCAL_POSITION_NED in this stream: GPS it is
+            self._new_position(t, self._gpi_frame.to_local(lat, lon, alt))
+            return
+        self._gpi_pending.append((t, lat, lon, alt))
+        if t - self._gpi_pending[0][0] >= _GPI_WAIT_US:
+            self._use_gpi_positions()
+
+    def _use_gpi_positions(self) -> None:
+        """No LOCAL_POSITION_NED came within _GPI_WAIT_US of the first GLOBAL_POSITION_INT:
+        positions from GPS, in a local frame fixed now (home, origin, the mission's home, or
+        the first fix at 0, 0, 0)."""
+        pending, self._gpi_pending = self._gpi_pending, []
+        _, lat, lon, alt = pending[0]
         if self._gpi_reference is None:
-            local = self._position if self._have_local and self._position else (0.0, 0.0, 0.0)
             self._gpi_reference = _Reference(
-                HomePosition(lat, lon, alt), local, "the first GLOBAL_POSITION_INT"
+                HomePosition(lat, lon, alt), (0.0, 0.0, 0.0), "the first GLOBAL_POSITION_INT"
             )
-            if self._items is not None:
-                self._draw_mission()
-        if not self._have_local:
-            ref = self._reference()
-            self._new_position(t, ref.to_local(lat, lon, alt))
+        ref = self._reference()
+        self._gpi_frame = _Reference(ref.geodetic, (0.0, 0.0, 0.0), ref.source)
+        if self._home is not None:
+            self._home = self._local_home(self._home)
+            self._log_home()
+        if self._items is not None:
+            self._draw_mission()
+        for t, lat, lon, alt in pending:
+            self._new_position(t, self._gpi_frame.to_local(lat, lon, alt))
+
+    def _local_home(self, home: _Reference) -> _Reference:
+        """Home in our frame: its own local x, y, z, or placed from GPS without a local frame."""
+        if self._gpi_frame is None:
+            return home
+        g = home.geodetic
+        return _Reference(
+            g, self._gpi_frame.to_local(g.lat_deg, g.lon_deg, g.alt_amsl_m), home.source
+        )
 
     def _on_home(self, msg, now_wall: float) -> None:
         self._at_usec(msg.time_usec)
-        home = _Reference(
-            HomePosition(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3),
-            (float(msg.x), float(msg.y), float(msg.z)),
-            "HOME_POSITION",
+        home = self._local_home(
+            _Reference(
+                HomePosition(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3),
+                (float(msg.x), float(msg.y), float(msg.z)),
+                "HOME_POSITION",
+            )
         )
         if self._home is not None and home == self._home:
             return
         self._home = home
-        self._log_now(
-            HOME, rr.Points3D([home.local], labels=["home"], colors=[[60, 220, 90]], radii=0.15)
-        )
-        self._event(
-            f"home {home.geodetic.lat_deg:.7f}, {home.geodetic.lon_deg:.7f}, "
-            f"{home.geodetic.alt_amsl_m:.2f} m AMSL"
-        )
+        self._log_home()
+        g = home.geodetic
+        self._event(f"home {g.lat_deg:.7f}, {g.lon_deg:.7f}, {g.alt_amsl_m:.2f} m AMSL")
         if self._items is not None:
             self._draw_mission()
+
+    def _log_home(self) -> None:
+        self._log_now(
+            HOME,
+            rr.Points3D([self._home.local], labels=["home"], colors=[[60, 220, 90]], radii=0.15),
+        )
 
     def _on_origin(self, msg, now_wall: float) -> None:
         self._at_usec(msg.time_usec)
@@ -1128,9 +1176,18 @@ class Dashboard:
         ):
             self._scalar(f"{FLIGHT}/{name}", t, float(value))
 
-    def _on_aoa_ssa(self, msg, now_wall: float) -> None:
-        t = self._at_usec(msg.time_usec)
-        self._scalar(f"{FLIGHT}/alpha_deg", t, float(msg.AOA))
+    def _on_named_value_float(self, msg, now_wall: float) -> None:
+        """Any NAMED_VALUE_FLOAT under plots/named/<name>; "alpha" / "AOA" (degrees) is the
+        angle of attack: the common dialect has no AoA message (AOA_SSA is ArduPilot's)."""
+        t = self._at_ms(msg.time_boot_ms)
+        name = _text(msg.name).strip()
+        value = float(msg.value)
+        if not name or not math.isfinite(value):
+            return
+        if name.lower() in _ALPHA_NAMES:
+            self._scalar(ALPHA, t, value)
+        safe = "".join(c if c.isalnum() or c in "_-." else "_" for c in name)
+        self._scalar(f"{NAMED}/{safe}", t, value)
 
     def _on_mission_current(self, msg, now_wall: float) -> None:
         self._at(None)
@@ -1353,8 +1410,8 @@ class Dashboard:
                 ],
                 "VFR_HUD",
             )
-        if self._vehicle_type in _FIXED_WING_TYPES and not c.get("AOA_SSA"):
-            lack("angle of attack", [f"{FLIGHT}/alpha_deg"], "AOA_SSA")
+        if self._vehicle_type in _FIXED_WING_TYPES and ALPHA not in self._styled:
+            lack("angle of attack", [ALPHA], 'NAMED_VALUE_FLOAT "alpha" (degrees)')
         return out
 
 
