@@ -41,7 +41,7 @@ from mavlink_bridge.parameters import (
 from mavlink_bridge.sim_link import SimulatorLink, SimulatorLinkError
 from mavlink_bridge.telemetry import Telemetry, VehicleSnapshot, statustext
 from mavlink_bridge.tlog import TlogWriter
-from uautopilot.errors import DesignError, UAutopilotError
+from uautopilot.errors import DesignError, InvalidInputError, UAutopilotError
 from uautopilot.guidance import Guidance, MissionState, ModeChanged
 from uautopilot.mission import HomePosition
 from uautopilot.navigator import (
@@ -95,7 +95,11 @@ class _Vehicle:
         return getattr(self._g, name)
 
     def set_mission_current(self, seq: int) -> tuple[bool, str]:
-        return self._g.set_mission_current(self._m.from_wire_seq(seq))
+        try:
+            item_seq = self._m.from_wire_seq(seq)
+        except InvalidInputError as exc:  # no such item (or no mission): refused, not a crash
+            return False, str(exc)
+        return self._g.set_mission_current(item_seq)
 
 
 class AutopilotRuntime:
