@@ -291,6 +291,16 @@ def test_mission_upload_download_fly_and_return(sitl):
                 assert not _same_item(sent, got), f"item {i}: {_same_item(sent, got)}"
             assert await v.mission.get_return_to_launch_after_mission()  # the RTL item came back
 
+            # choose the current item (MISSION_SET_CURRENT): the vehicle's own MISSION_CURRENT
+            # stream (1 Hz of sim time) must keep saying it, then back to the first item
+            for current in (2, 0):
+                await v.mission.set_current_mission_item(current)
+                await asyncio.sleep(2.0 / SPEED)
+                for _ in range(4):
+                    await asyncio.sleep(0.5 / SPEED)
+                    p = await v.mission.mission_progress()
+                    assert (p.current, p.total) == (current, len(items)), (p.current, current)
+
             # record the whole flight from telemetry (LOCAL_POSITION_NED at 10 Hz sim time)
             track: list[tuple[float, float, float]] = []
             progress: list[tuple[int, int]] = []
