@@ -11,11 +11,14 @@ SITL ports. Either process dying is reported by name, and the command exits non-
 from __future__ import annotations
 
 import math
+import signal
 import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +27,33 @@ import numpy as np
 from mavlink_bridge.gcs_client import GroundStation, VehicleError
 from uautopilot.flight_metrics import FlightSummary, summarise
 from uautopilot.mission import Mission
+
+
+class Stopped(VehicleError):
+    """SIGTERM arrived: the command stops, ending both processes first."""
+
+
+@contextmanager
+def _stop_on_sigterm():
+    """Inside: the first SIGTERM raises ``Stopped`` (so the ``finally`` that ends the two
+    processes runs; Python's default would end this process and leave them running), later
+    ones are ignored while that happens. Only in the main thread, where signals are handled."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    raised = False
+
+    def handler(signum, frame) -> None:
+        nonlocal raised
+        if not raised:
+            raised = True
+            raise Stopped("stopped by SIGTERM")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @dataclass(frozen=True)
@@ -113,17 +143,18 @@ def fly_sitl(
         if tlog_path:
             ap_args += ["--tlog", tlog_path]
         gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", vehicle_name="autopilot")
-        procs = _Processes(sim_args, ap_args, log if log is not None else subprocess.DEVNULL)
-        try:
-            gs.wait_heartbeat(30.0)
-            gs.upload(mission)
-            gs.arm()
-            gs.start_mission()
-            limit = timeout_s if timeout_s is not None else 600.0
-            completed = _watch(gs, procs, len(mission.items), limit)
-        finally:
-            procs.stop()
-            gs.close()
+        with _stop_on_sigterm():
+            procs = _Processes(sim_args, ap_args, log if log is not None else subprocess.DEVNULL)
+            try:
+                gs.wait_heartbeat(30.0)
+                gs.upload(mission)
+                gs.arm()
+                gs.start_mission()
+                limit = timeout_s if timeout_s is not None else 600.0
+                completed = _watch(gs, procs, len(mission.items), limit)
+            finally:
+                procs.stop()
+                gs.close()
         sim = dict(np.load(sim_rec)) if sim_rec.exists() else None
         ap = dict(np.load(ap_rec)) if ap_rec.exists() else None
     if sim is None or ap is None:
@@ -177,7 +208,8 @@ def serve(
     speed_factor: float | None = 1.0,
     log=None,
 ) -> int:
-    """Run both processes for an external ground station until one ends or Ctrl-C."""
+    """Run both processes for an external ground station until one of them ends (returns 1)
+    or Ctrl-C / SIGTERM (returns 0); both are ended before it returns."""
     sim_args = ["--port", str(sim_port)]
     ap_args = ["--sim", f"tcp:127.0.0.1:{sim_port}"]
     if home:
@@ -187,15 +219,16 @@ def serve(
         sim_args += ["--speed-factor", str(speed_factor)]
     for url in gcs_urls:
         ap_args += ["--gcs", url]
-    procs = _Processes(sim_args, ap_args, log)
-    try:
-        while True:
-            procs.check()
-            time.sleep(0.2)
-    except VehicleError as exc:
-        print(f"uautopilot sitl: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        return 0
-    finally:
-        procs.stop()
+    with _stop_on_sigterm():
+        procs = _Processes(sim_args, ap_args, log)
+        try:
+            while True:
+                procs.check()
+                time.sleep(0.2)
+        except (KeyboardInterrupt, Stopped):
+            return 0
+        except VehicleError as exc:
+            print(f"uautopilot sitl: {exc}", file=sys.stderr)
+            return 1
+        finally:
+            procs.stop()

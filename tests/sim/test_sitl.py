@@ -1,14 +1,18 @@
 """SITL over MAVLink lockstep (two processes) against the in-process flight of the same mission."""
 
+import os
+import signal
+import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mavlink_bridge.mission_files import load_mission
-from mavlink_bridge.sitl import fly_sitl
+from mavlink_bridge.sitl import fly_sitl, free_port
 from mavlink_bridge.tlog import TlogReader
 from sim.flight import fly_mission
 
@@ -74,3 +78,45 @@ def test_sitl_cli_prints_the_summary_and_refuses_a_bad_mission(tmp_path):
         timeout=60,
     )
     assert out.returncode == 2 and "bad.plan" in out.stderr
+
+
+def _children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(c) for c in path.read_text().split()] if path.exists() else []
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state != "Z"
+
+
+def test_sitl_without_a_mission_ends_both_processes_on_sigterm(tmp_path):
+    # `uautopilot sitl` (no mission) runs until stopped; a SIGTERM (kill, a service manager)
+    # used to end only the parent, leaving the simulator and the autopilot running.
+    sim_port, gcs_port = free_port(), free_port(socket.SOCK_DGRAM)
+    code = (
+        "import sys; from mavlink_bridge.sitl import serve; "
+        f"sys.exit(serve(sim_port={sim_port}, gcs_urls=('udpout:127.0.0.1:{gcs_port}',)))"
+    )
+    with open(tmp_path / "serve.log", "w") as log:
+        parent = subprocess.Popen([sys.executable, "-c", code], stdout=log, stderr=log)
+    kids: list[int] = []
+    try:
+        deadline = time.monotonic() + 20.0
+        while len(kids) < 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
+            kids = _children(parent.pid)
+        assert len(kids) == 2, (tmp_path / "serve.log").read_text()
+        time.sleep(1.0)  # both up and talking
+        assert parent.poll() is None and all(_running(k) for k in kids)
+        parent.send_signal(signal.SIGTERM)
+        assert parent.wait(20) == 0, (tmp_path / "serve.log").read_text()
+        assert not any(_running(k) for k in kids)
+    finally:
+        for pid in [parent.pid, *kids]:
+            if _running(pid):
+                os.kill(pid, signal.SIGKILL)
+        parent.wait(5)
