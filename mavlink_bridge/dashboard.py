@@ -548,6 +548,7 @@ class Dashboard:
             raise InvalidInputError("Dashboard: give a rerun.RecordingStream (new_recording())")
         self.rec = rec
         self.options = options if options is not None else DashboardOptions()
+        self._flush_rows = self.options.flush_rows
         self._buffers: dict[str, _Buffer] = {}
         self._styled: set[str] = set()
         self._logged: set[str] = set()
@@ -783,15 +784,22 @@ class Dashboard:
         if len(buf.times) >= self.options.flush_rows:
             self._flush_path(path)
 
-    def _scalar(self, path: str, t_us: int, value: float, style: rr.SeriesLines | None = None):
-        if path not in self._styled:
-            self._styled.add(path)
-            if style is None:
+    def _style(self, path: str, style) -> None:
+        self._styled.add(path)
+        self.rec.log(path, style, static=True)
+
+    def _scalar(self, path: str, t_us: int, value: float) -> None:
+        buf = self._buffers.get(path)
+        if buf is None:  # first sample: the series' name and colour, then its buffer
+            if path not in self._styled:
                 parts = path.split("/")
                 leaf = parts[-1] if parts[-1] not in _KINDS else f"{parts[-2]} {parts[-1]}"
-                style = rr.SeriesLines(names=leaf, colors=_KIND_COLORS.get(parts[-1]))
-            self.rec.log(path, style, static=True)
-        self._append(path, "scalar", t_us, float(value))
+                self._style(path, rr.SeriesLines(names=leaf, colors=_KIND_COLORS.get(parts[-1])))
+            buf = self._buffers[path] = _Buffer("scalar")
+        buf.times.append(t_us)
+        buf.values.append(float(value))
+        if len(buf.times) >= self._flush_rows:
+            self._flush_path(path)
 
     def _flush_path(self, path: str) -> None:
         buf = self._buffers.get(path)
@@ -1101,19 +1109,22 @@ class Dashboard:
 
     def _log_motors(self, t_us: int, values: list[float]) -> None:
         u_max = self.options.u_max_v2
+        if LIMIT_MIN not in self._styled:  # the limit and flag series' styles, once
+            grey = [150, 150, 150]
+            self._style(LIMIT_MIN, rr.SeriesLines(names="0 V^2", colors=grey))
+            self._style(LIMIT_MAX, rr.SeriesLines(names=f"{u_max:g} V^2", colors=grey))
+            self._style(
+                SATURATED,
+                rr.SeriesLines(
+                    names="saturated", colors=[230, 60, 50], interpolation_mode="StepAfter"
+                ),
+            )
         for path, value in zip(MOTORS, values, strict=True):
             self._scalar(path, t_us, value)
-        self._scalar(LIMIT_MIN, t_us, 0.0, rr.SeriesLines(names="0 V^2", colors=[150, 150, 150]))
-        self._scalar(
-            LIMIT_MAX, t_us, u_max, rr.SeriesLines(names=f"{u_max:g} V^2", colors=[150, 150, 150])
-        )
+        self._scalar(LIMIT_MIN, t_us, 0.0)
+        self._scalar(LIMIT_MAX, t_us, u_max)
         at_limit = any(v <= 0.0 or v >= u_max for v in values)
-        self._scalar(
-            SATURATED,
-            t_us,
-            1.0 if (self._armed and at_limit) else 0.0,
-            rr.SeriesLines(names="saturated", colors=[230, 60, 50], interpolation_mode="StepAfter"),
-        )
+        self._scalar(SATURATED, t_us, 1.0 if (self._armed and at_limit) else 0.0)
 
     def _on_actuator_output(self, msg, now_wall: float) -> None:
         t = self._at_usec(msg.time_usec)

@@ -250,8 +250,13 @@ def test_sitl_events_tell_the_flight_in_order(flight):
         "current item 0 -> 1 (of 3)",
         "reached item 1 (LOITER_TIME)",
         "reached item 2 (LAND)",
-        "disarmed",
     ]
+    # ``uautopilot sitl`` stops the autopilot once the ground station has seen the mission
+    # complete, sometimes before the disarmed HEARTBEAT that follows the STATUSTEXT went out
+    hb = [m for _, m in TlogReader(flight["tlog"]) if m.get_type() == "HEARTBEAT"]
+    hb = [m for m in hb if m.get_srcSystem() == 1]
+    if not hb[-1].base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+        expected.append("disarmed")
     positions = [texts.index(e) for e in expected]
     assert positions == sorted(positions), texts
     assert any(t.startswith("this stream lacks: setpoint") for t in texts)
