@@ -564,6 +564,7 @@ def fuzz_target(tmp_path):
             gs.close()
 
 
+@pytest.mark.slow
 def test_10000_random_and_mutated_frames_change_nothing_and_get_the_proper_answers(
     fuzz_target,
 ):

@@ -119,6 +119,7 @@ def _wire_fields(msgs) -> list[tuple]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("vehicle_seed", [101, 202])
 def test_uploads_succeed_with_5_percent_loss_each_way_on_both_sides(tmp_path, vehicle_seed):
     port = free_udp_port()
@@ -172,6 +173,7 @@ def _cut_off_upload(gs: GroundStation, mission, answer_below: int, limit_s: floa
     return None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [7, 8])
 def test_an_upload_cut_off_halfway_keeps_the_old_mission(tmp_path, seed):
     port = free_udp_port()

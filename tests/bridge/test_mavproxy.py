@@ -30,6 +30,7 @@ import pytest
 from mavlink_bridge.sitl import free_port
 from tests.bridge.sitl_processes import Processes, free_udp_port
 
+pytestmark = pytest.mark.slow  # three processes and MAVProxy per test
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 # every number as "%f" prints it, altitudes and params exact in float32
 WPL = (

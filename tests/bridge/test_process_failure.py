@@ -62,6 +62,7 @@ def _flying(tmp_path, *, stall_timeout_s: float | None = None):
     return procs, gs, sim_port
 
 
+@pytest.mark.slow
 def test_killing_the_simulator_is_reported_by_the_autopilot_by_name_within_2_s(tmp_path):
     procs, gs, sim_port = _flying(tmp_path)
     try:
@@ -78,6 +79,7 @@ def test_killing_the_simulator_is_reported_by_the_autopilot_by_name_within_2_s(t
         gs.close()
 
 
+@pytest.mark.slow
 def test_killing_the_autopilot_is_reported_by_the_simulator_by_name_within_2_s(tmp_path):
     procs, gs, _ = _flying(tmp_path)
     try:
@@ -94,6 +96,7 @@ def test_killing_the_autopilot_is_reported_by_the_simulator_by_name_within_2_s(t
         gs.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stalled", ["sim", "autopilot"])
 def test_a_stalled_process_is_named_by_the_other_after_its_timeout(tmp_path, stalled):
     timeout_s = 0.5

@@ -8,12 +8,15 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from mavlink_bridge.sitl import free_port
 from tests.bridge.sitl_processes import REPO, Processes, free_udp_port
 
 SCRIPT = REPO / "missions" / "sitl_pymavlink.py"
 
 
+@pytest.mark.slow
 def test_the_pymavlink_script_uploads_arms_flies_and_waits_for_the_landing(tmp_path):
     sim_port, gcs_port = free_port(), free_udp_port()
     mission = REPO / "missions" / "takeoff_hover_land.waypoints"  # 3 items, ~16 s of flight
