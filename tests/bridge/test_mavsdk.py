@@ -187,6 +187,16 @@ def _dist(a, b) -> float:
     return math.dist(a, b)
 
 
+async def _is(value: Awaitable, want) -> bool:
+    return await value == want
+
+
+async def _sim_time(tel: TelemetryAsync) -> float:
+    """The vehicle's clock, s: ATTITUDE.time_boot_ms (simulation time) as MAVSDK stamps the
+    attitude."""
+    return (await tel.attitude_euler()).timestamp_us * 1e-6
+
+
 # --- discovery and telemetry -------------------------------------------------------------------
 
 
@@ -226,14 +236,21 @@ def test_discovery_and_telemetry_on_the_ground(sitl):
 # --- mission: upload, download, fly, progress, return ------------------------------------------
 
 
-def _waypoint(north_m: float, east_m: float, alt_m: float, **kw) -> MissionItem:
+def _waypoint(
+    north_m: float,
+    east_m: float,
+    alt_m: float,
+    speed_m_s: float = _NAN,
+    action: MissionItem.VehicleAction = MissionItem.VehicleAction.NONE,
+) -> MissionItem:
+    """A Mission-plugin item at (north, east) of home, alt_m above it; every field given."""
     lat, lon, _ = ned_to_geodetic(north_m, east_m, -alt_m, HOME)
-    values = dict(
+    return MissionItem(
         latitude_deg=lat,
         longitude_deg=lon,
         relative_altitude_m=alt_m,
-        speed_m_s=_NAN,
-        is_fly_through=False,
+        speed_m_s=speed_m_s,
+        is_fly_through=False,  # hold 0.5 s (MAVSDK's choice for a stop-at waypoint)
         gimbal_pitch_deg=_NAN,
         gimbal_yaw_deg=_NAN,
         camera_action=MissionItem.CameraAction.NONE,
@@ -242,10 +259,8 @@ def _waypoint(north_m: float, east_m: float, alt_m: float, **kw) -> MissionItem:
         acceptance_radius_m=1.0,
         yaw_deg=_NAN,
         camera_photo_distance_m=_NAN,
-        vehicle_action=MissionItem.VehicleAction.NONE,
+        vehicle_action=action,
     )
-    values.update(kw)
-    return MissionItem(**values)
 
 
 SQUARE_NED = ((0.0, 0.0), (20.0, 0.0), (20.0, 20.0), (0.0, 20.0))
@@ -253,10 +268,10 @@ SQUARE_ALT_M = 10.0
 
 
 def _square() -> list[MissionItem]:
-    first = _waypoint(0.0, 0.0, SQUARE_ALT_M, vehicle_action=MissionItem.VehicleAction.TAKEOFF)
-    rest = [_waypoint(n, e, SQUARE_ALT_M) for n, e in SQUARE_NED[1:]]
-    rest[0] = _waypoint(*SQUARE_NED[1], SQUARE_ALT_M, speed_m_s=5.0)  # DO_CHANGE_SPEED 5 m/s
-    return [first, *rest]
+    first = _waypoint(0.0, 0.0, SQUARE_ALT_M, action=MissionItem.VehicleAction.TAKEOFF)
+    (n1, e1), *corners = SQUARE_NED[1:]
+    second = _waypoint(n1, e1, SQUARE_ALT_M, speed_m_s=5.0)  # + a DO_CHANGE_SPEED 5 m/s item
+    return [first, second, *(_waypoint(n, e, SQUARE_ALT_M) for n, e in corners)]
 
 
 def _same_item(a: MissionItem, b: MissionItem) -> list[str]:
@@ -352,10 +367,6 @@ def test_mission_upload_download_fly_and_return(sitl):
             print(f"mission: flown in {flight_s:.1f} s wall, {len(track)} track samples")
 
     run(body, sitl)
-
-
-async def _is(value: Awaitable, want) -> bool:
-    return await value == want
 
 
 # --- takeoff, offboard position and velocity, hold, land, return -------------------------------
@@ -455,12 +466,6 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
             assert math.hypot(n, e) < 0.3 and abs(d) < 0.3, (n, e, d)
 
     run(body, sitl)
-
-
-async def _sim_time(tel: TelemetryAsync) -> float:
-    """The vehicle's clock: the HOME_POSITION / odometry timestamps would do; ATTITUDE's
-    time_boot_ms is what MAVSDK exposes as the attitude timestamp."""
-    return (await tel.attitude_euler()).timestamp_us * 1e-6
 
 
 # --- the example script ------------------------------------------------------------------------
