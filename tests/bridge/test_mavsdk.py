@@ -200,6 +200,7 @@ async def _sim_time(tel: TelemetryAsync) -> float:
 # --- discovery and telemetry -------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_discovery_and_telemetry_on_the_ground(sitl):
     async def body(sitl):
         async with connected(sitl) as v:
@@ -290,6 +291,7 @@ def _same_item(a: MissionItem, b: MissionItem) -> list[str]:
     return differ
 
 
+@pytest.mark.slow
 def test_mission_upload_download_fly_and_return(sitl):
     async def body(sitl):
         async with connected(sitl) as v:
@@ -372,6 +374,7 @@ def test_mission_upload_download_fly_and_return(sitl):
 # --- takeoff, offboard position and velocity, hold, land, return -------------------------------
 
 
+@pytest.mark.slow
 def test_takeoff_offboard_hold_return_and_land(sitl):
     async def body(sitl):
         async with connected(sitl) as v:
@@ -474,6 +477,7 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
 SCRIPT = ROOT / "missions" / "sitl_mavsdk.py"
 
 
+@pytest.mark.slow
 def test_example_script_flies_a_mission_file(sitl):
     plan = ROOT / "missions" / "box_20m.plan"
     n = len(load_mission(plan).items)

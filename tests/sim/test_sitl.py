@@ -93,6 +93,7 @@ def _running(pid: int) -> bool:
     return state != "Z"
 
 
+@pytest.mark.slow
 def test_sitl_without_a_mission_ends_both_processes_on_sigterm(tmp_path):
     # `uautopilot sitl` (no mission) runs until stopped; a SIGTERM (kill, a service manager)
     # used to end only the parent, leaving the simulator and the autopilot running.
