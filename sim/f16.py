@@ -35,9 +35,14 @@ The flight control system (JSBSim's f16.xml, ``fcs/fbw-override`` = 1, set befor
   part of the plant and of its linearisation (B[alpha, aileron], B[q, aileron],
   B[airspeed, aileron]); the autopilot models it: the longitudinal inversion takes the aileron
   it has just commanded as a known input (``uautopilot.f16.autopilot``).
-- Yaw damper: always on (not affected by the override); it shows in the linearisation as a
-  strong A[r, r] and the autopilot's yaw row inverts through it (a steady turn needs a rudder
-  command that cancels the damper's opposition to the turn rate). Rudder +/-0.524 rad.
+- Yaw damper: always on (not affected by the override). Its PID (``fcs/yaw-load-pid``,
+  0.1055 x (rudder command + 100 r + 0.25 ny) above 150 ft/s) writes
+  ``fcs/rudder-pos-norm``, the output of the rudder actuator (a rate-limited kinematic, 5 /s)
+  as well, so each step the actuator moves at most 5 x dt from the PID's value towards the
+  command plus the PID: for small signals the rudder is command + PID (what JSBSim's
+  linearisation sees: a strong A[r, r]), but in a steady turn the command cannot cancel the
+  damper (measured at 60 deg bank, 200 m/s: rudder command -0.61, position +0.32; about 2 deg
+  of sideslip). Rudder +/-0.524 rad.
 - Throttle: ``throttle-pos-norm = 2 * throttle-cmd-norm``; 0 to 0.5 idle to MIL with the
   engine's spool-up (about 2 s), above 0.5 afterburner. The state's THROTTLE_POS is
   ``throttle-pos-norm / 2``, in the command's units.
