@@ -43,6 +43,7 @@ input); the inversion finds the holding input by itself.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -76,6 +77,11 @@ COND_MAX = 1e12
 LAMBDA1_TOL = 1e-12
 
 DesiredForm = Literal["tracking", "thesis"]
+
+_SETPOINT_NAMES = {
+    "tracking": "setpoint (reference state x_ref, form='tracking')",
+    "thesis": "setpoint (reference input w, form='thesis')",
+}
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:
@@ -114,10 +120,28 @@ class Inversion:
         return bool(np.any(self.saturated))
 
 
+def _readonly(arr: np.ndarray) -> np.ndarray:
+    """Freeze an array this module has just made (nobody else holds it): no copy needed."""
+    arr.setflags(write=False)
+    return arr
+
+
+_UNBOUNDED: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _unbounded(p: int) -> tuple[np.ndarray, np.ndarray]:
+    """(-inf, +inf) bounds of p inputs, read-only and shared (no bounds given)."""
+    if p not in _UNBOUNDED:
+        _UNBOUNDED[p] = (_readonly(np.full(p, -np.inf)), _readonly(np.full(p, np.inf)))
+    return _UNBOUNDED[p]
+
+
 def _bounds(u_min, u_max, p: int) -> tuple[np.ndarray, np.ndarray]:
+    if u_min is None and u_max is None:
+        return _unbounded(p)
     lo = np.full(p, -np.inf) if u_min is None else _bound(u_min, "u_min", p)
     hi = np.full(p, np.inf) if u_max is None else _bound(u_max, "u_max", p)
-    if np.any(lo > hi):
+    if (lo > hi).any():
         raise InvalidInputError(f"bounds: u_min {lo} exceeds u_max {hi}; swap or widen them")
     return np.array(lo, dtype=float), np.array(hi, dtype=float)
 
@@ -183,8 +207,12 @@ def invert(
         does not act on the rows at this state; reason "lambda1_singular" when lambda1 has a
         condition number above ``cond_max``. The message names the rows.
     """
-    x_d = np.atleast_1d(finite_array(x_d_rows, "x_d_rows"))
-    l0 = np.atleast_1d(finite_array(lambda0, "lambda0"))
+    x_d = finite_array(x_d_rows, "x_d_rows")
+    l0 = finite_array(lambda0, "lambda0")
+    if x_d.ndim == 0:  # as np.atleast_1d
+        x_d = x_d.reshape(1)
+    if l0.ndim == 0:
+        l0 = l0.reshape(1)
     if x_d.ndim != 1:
         raise InvalidInputError(f"x_d_rows: shape {x_d.shape} given, (m,) expected")
     m = x_d.size
@@ -197,14 +225,31 @@ def invert(
         l1 = l1.reshape(m, 1)  # m rows, one input
     if l1.ndim != 2 or l1.shape[0] != m:
         raise InvalidInputError(f"lambda1: shape {l1.shape} given, ({m}, p) expected")
-    p = l1.shape[1]
-    names = _labels(labels, m)
-    lo, hi = _bounds(u_min, u_max, p)
-    target = x_d - l0
+    names = None if labels is None else _labels(labels, m)
+    lo, hi = _bounds(u_min, u_max, l1.shape[1])
+    u, u_unbounded, residual, saturated, method, condition = _invert(
+        x_d, l0, l1, lo, hi, names, cond_max, lambda1_tol
+    )
+    return Inversion(
+        u=_readonly(u),
+        u_unbounded=_readonly(u_unbounded),
+        residual=_readonly(residual),
+        method=method,
+        condition=condition,
+        saturated=_readonly(saturated),
+    )
 
+
+def _invert(x_d, l0, l1, lo, hi, names, cond_max: float, lambda1_tol: float):
+    """:func:`invert` on checked arguments: x_d, l0 (m,), l1 (m, p), bounds (p,), names of
+    the rows (None: "row 0", ...; only error messages use them). Returns new arrays u,
+    u_unbounded, residual, saturated and the method and condition."""
+    m, p = l1.shape
     if m == 1 and p == 1:
+        # Python floats: the same IEEE operations as on the 1-element arrays, without them
         gain = float(l1[0, 0])
         if abs(gain) <= lambda1_tol:
+            names = _labels(names, m)
             raise InversionError(
                 f"lambda1 of state {names[0]} is {gain:.3g} (|lambda1| <= {lambda1_tol:g}): the "
                 "input has no effect on this row at the current state, so eq. (4.21) "
@@ -212,50 +257,65 @@ def invert(
                 "steer away from this state, or invert another row.",
                 reason="lambda1_zero",
             )
-        u = np.array([target[0] / gain])
-        method, condition = "scalar", 1.0
-    else:
-        sv = np.linalg.svd(l1, compute_uv=False)
-        rows_txt = ", ".join(names)
-        if sv[0] <= lambda1_tol:
-            raise InversionError(
-                f"lambda1 of states ({rows_txt}) is zero (||lambda1|| = {sv[0]:.3g}): no input "
-                "acts on these rows at the current state; the U-state-space equation cannot be "
-                "solved. Hold the input or invert other rows.",
-                reason="lambda1_zero",
-            )
-        condition = float(sv[0] / sv[-1]) if sv[-1] > 0.0 else math.inf
-        if not condition <= cond_max:
-            raise InversionError(
-                f"lambda1 of states ({rows_txt}) is singular (condition number "
-                f"{condition:.3g} > {cond_max:g}): {_lost_direction(l1, names)}. The inputs "
-                "cannot move the rows independently at this state; invert fewer rows or steer "
-                "away from this state.",
-                reason="lambda1_singular",
-            )
-        if m == p:
-            u = np.linalg.solve(l1, target)
-            method = "solve"
-        else:
-            u = np.linalg.lstsq(l1, target, rcond=None)[0]
-            method = "lstsq"
-
-    if not np.all(np.isfinite(u)):
+        target = float(x_d[0]) - float(l0[0])
+        u = target / gain if gain != 0.0 else math.inf  # (a zero gain: lambda1_tol < 0)
+        if not math.isfinite(u):
+            raise _not_finite(_labels(names, m))
+        lo0, hi0 = float(lo[0]), float(hi[0])
+        u_c = lo0 if u < lo0 else (hi0 if u > hi0 else u)  # np.clip: u kept at a bound
+        # x_d - (lambda0 + lambda1 u) with l1 @ u of numpy, which sums from +0.0
+        residual = target - (gain * u_c + 0.0)
+        return (
+            np.array([u_c]),
+            np.array([u]),
+            np.array([residual]),
+            np.array([u_c != u]),
+            "scalar",
+            1.0,
+        )
+    target = x_d - l0
+    sv = np.linalg.svd(l1, compute_uv=False)
+    if sv[0] <= lambda1_tol:
+        rows_txt = ", ".join(_labels(names, m))  # (names: only for the messages)
         raise InversionError(
-            f"the input solving rows ({', '.join(names)}) is not finite; lambda1 is too small "
-            "for this desired state",
+            f"lambda1 of states ({rows_txt}) is zero (||lambda1|| = {sv[0]:.3g}): no input "
+            "acts on these rows at the current state; the U-state-space equation cannot be "
+            "solved. Hold the input or invert other rows.",
             reason="lambda1_zero",
         )
-    u_clipped = np.clip(u, lo, hi)
-    saturated = u_clipped != u
-    residual = target - l1 @ u_clipped
-    return Inversion(
-        u=_frozen(u_clipped),
-        u_unbounded=_frozen(u),
-        residual=_frozen(residual),
-        method=method,
-        condition=condition,
-        saturated=_frozen(saturated),
+    condition = float(sv[0] / sv[-1]) if sv[-1] > 0.0 else math.inf
+    if not condition <= cond_max:
+        names = _labels(names, m)
+        rows_txt = ", ".join(names)
+        raise InversionError(
+            f"lambda1 of states ({rows_txt}) is singular (condition number "
+            f"{condition:.3g} > {cond_max:g}): {_lost_direction(l1, names)}. The inputs "
+            "cannot move the rows independently at this state; invert fewer rows or steer "
+            "away from this state.",
+            reason="lambda1_singular",
+        )
+    if m == p:
+        u = np.linalg.solve(l1, target)
+        method = "solve"
+    else:
+        u = np.linalg.lstsq(l1, target, rcond=None)[0]
+        method = "lstsq"
+    if not np.isfinite(u).all():
+        raise _not_finite(_labels(names, m))
+    unbounded = _UNBOUNDED.get(p)
+    if unbounded is not None and lo is unbounded[0] and hi is unbounded[1]:
+        u_clipped, saturated = u.copy(), np.zeros(p, dtype=bool)  # = the clip to +/-inf
+    else:
+        u_clipped = u.clip(lo, hi)
+        saturated = u_clipped != u
+    return u_clipped, u, target - l1 @ u_clipped, saturated, method, condition
+
+
+def _not_finite(names: tuple[str, ...]) -> InversionError:
+    return InversionError(
+        f"the input solving rows ({', '.join(names)}) is not finite; lambda1 is too small "
+        "for this desired state",
+        reason="lambda1_zero",
     )
 
 
@@ -331,20 +391,32 @@ class UStateSpaceModel:
     def is_polynomial(self) -> bool:
         return self.coeffs is not None
 
-    @property
+    @functools.cached_property
     def row_labels(self) -> tuple[str, ...]:
         """Names of the inverted rows, e.g. ("x2",)."""
         assert self.state_names is not None
         return tuple(self.state_names[r] for r in self.rows)
+
+    @functools.cached_property
+    def _value_names(self) -> tuple[str, str, str]:
+        """Names of lambda0(x), lambda1(x), coeffs(x) in error messages (built once)."""
+        where = ", ".join(self.row_labels)
+        return (
+            f"lambda0(x) of rows ({where})",
+            f"lambda1(x) of rows ({where})",
+            f"coeffs(x) of row {self.row_labels[0]}",
+        )
 
     def affine(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate lambda0 (m,) and lambda1 (m, p) at ``state``, checked for shape and NaN."""
         if self.lambda0 is None or self.lambda1 is None:
             raise InvalidInputError("this model has a polynomial row; use coefficients()")
         m, p = len(self.rows), self.n_inputs
-        where = ", ".join(self.row_labels)
-        l0 = np.atleast_1d(finite_array(self.lambda0(state), f"lambda0(x) of rows ({where})"))
-        l1 = finite_array(self.lambda1(state), f"lambda1(x) of rows ({where})")
+        name0, name1, _ = self._value_names
+        l0 = finite_array(self.lambda0(state), name0)
+        if l0.ndim == 0:  # as np.atleast_1d
+            l0 = l0.reshape(1)
+        l1 = finite_array(self.lambda1(state), name1)
         if l0.shape != (m,):
             raise InvalidInputError(f"lambda0(x): shape {l0.shape} returned, ({m},) expected")
         if l1.shape != (m, p):
@@ -360,7 +432,7 @@ class UStateSpaceModel:
         """Evaluate the polynomial row's coefficients (c_0, ..., c_M) at ``state``."""
         if self.coeffs is None:
             raise InvalidInputError("this model has affine rows; use affine()")
-        c = finite_array(self.coeffs(state), f"coeffs(x) of row {self.row_labels[0]}")
+        c = finite_array(self.coeffs(state), self._value_names[2])
         if c.ndim != 1 or c.size < 2:
             raise InvalidInputError(f"coeffs(x): shape {c.shape} returned, (M+1,), M >= 1 expected")
         return c
@@ -466,7 +538,9 @@ class UStateSpaceController:
         self.cond_max = float(cond_max)
         self.lambda1_tol = float(lambda1_tol)
         self.require_exact = bool(require_exact)
-        self.last: StepInfo | None = None
+        self._rows = list(model.rows)
+        self._last: StepInfo | None = None
+        self._last_parts: tuple | None = None
         self._u_prev = self._u_initial.copy()
 
     @property
@@ -474,9 +548,34 @@ class UStateSpaceController:
         """The sample time (s) of the design; the only dt ``step`` accepts."""
         return self.design.dt
 
+    @property
+    def last(self) -> StepInfo | None:
+        """What the latest step computed (None before the first step and after reset()).
+
+        Built on first access from the step's numbers (a loop that never looks at it does not
+        pay for it); lambda0 and lambda1 are copied then, as the model returned them.
+        """
+        if self._last is None and self._last_parts is not None:
+            x_d, l0, l1, u, residual, saturated, method, condition, coeffs, case = self._last_parts
+            self._last = StepInfo(
+                x_d=_readonly(x_d),
+                rows=self.model.rows,
+                lambda0=_frozen(l0),
+                lambda1=_frozen(l1),
+                u=_readonly(u),
+                residual=_readonly(residual),
+                saturated=_readonly(saturated),
+                method=method,
+                condition=condition,
+                coefficients=None if coeffs is None else _frozen(coeffs),
+                root_case=case,
+            )
+        return self._last
+
     def reset(self) -> None:
         """Forget the previous input and the last step info."""
-        self.last = None
+        self._last = None
+        self._last_parts = None
         self._u_prev = self._u_initial.copy()
 
     def _check_dt(self, dt: float) -> None:
@@ -501,41 +600,33 @@ class UStateSpaceController:
         self._check_dt(dt)
         n = self.model.n_states
         x = finite_array(state, "state", (n,))
+        name = _SETPOINT_NAMES.get(self.form)
         q = n if self.form == "tracking" else self.design.n_references
-        what = "reference state x_ref" if self.form == "tracking" else "reference input w"
-        w = finite_array(setpoint, f"setpoint ({what}, form={self.form!r})", (q,))
+        if name is None:  # form changed after construction: desired_next_state refuses it
+            what = "reference state x_ref" if self.form == "tracking" else "reference input w"
+            name = f"setpoint ({what}, form={self.form!r})"
+        w = finite_array(setpoint, name, (q,))
         x_d = desired_next_state(self.design, x, w, self.form)
-        rows = self.model.rows
         if self.model.is_polynomial:
-            info = self._step_polynomial(x, x_d)
+            parts = self._step_polynomial(x, x_d)
         else:
             l0, l1 = self.model.affine(x)
-            inv = invert(
-                x_d[list(rows)],
+            u, _, residual, saturated, method, condition = _invert(
+                x_d[self._rows],
                 l0,
                 l1,
-                u_min=self._lo,
-                u_max=self._hi,
-                labels=self.model.row_labels,
-                cond_max=self.cond_max,
-                lambda1_tol=self.lambda1_tol,
+                self._lo,
+                self._hi,
+                self.model.row_labels,
+                self.cond_max,
+                self.lambda1_tol,
             )
-            info = StepInfo(
-                x_d=_frozen(x_d),
-                rows=rows,
-                lambda0=_frozen(l0),
-                lambda1=_frozen(l1),
-                u=inv.u,
-                residual=inv.residual,
-                saturated=inv.saturated,
-                method=inv.method,
-                condition=inv.condition,
-            )
-        self.last = info
-        self._u_prev = np.array(info.u, dtype=float)
-        return np.array(info.u, dtype=float)
+            parts = (x_d, l0, l1, u, residual, saturated, method, condition, None, None)
+        self._last, self._last_parts = None, parts
+        self._u_prev = parts[3]  # never written: the command returned is a copy
+        return parts[3].copy()
 
-    def _step_polynomial(self, x: np.ndarray, x_d: np.ndarray) -> StepInfo:
+    def _step_polynomial(self, x: np.ndarray, x_d: np.ndarray) -> tuple:
         # Imported here: the polynomial root solver is only needed for polynomial rows.
         from uautopilot.umodel import RootCase, solve_input
 
@@ -555,17 +646,15 @@ class UStateSpaceController:
             )
         if self.require_exact:
             sol.require_exact()  # raises InversionError (out_of_bounds / no_real_root)
-        u = float(sol.u)
-        return StepInfo(
-            x_d=_frozen(x_d),
-            rows=(row,),
-            lambda0=_frozen(c[:1]),
-            lambda1=_frozen(c[1:2].reshape(1, 1)),
-            u=_frozen(np.array([u])),
-            residual=_frozen(np.array([-float(sol.residual)])),
-            saturated=_frozen(np.array([case == RootCase.OUT_OF_BOUNDS])),
-            method="polynomial",
-            condition=1.0,
-            coefficients=_frozen(c),
-            root_case=case.name,
+        return (
+            x_d,
+            c[:1],
+            c[1:2].reshape(1, 1),
+            np.array([float(sol.u)]),
+            np.array([-float(sol.residual)]),
+            np.array([case == RootCase.OUT_OF_BOUNDS]),
+            "polynomial",
+            1.0,
+            c,
+            case.name,
         )
