@@ -109,6 +109,7 @@ from uautopilot.mission import HomePosition, Mission, geodetic_to_ned
 
 __all__ = [
     "TIMELINE",
+    "ControllerLog",
     "Dashboard",
     "DashboardOptions",
     "DashboardReport",
@@ -164,7 +165,6 @@ _UNIX_TIME_US = 10**15  # a time_usec above this is a UNIX time (> 31 years), no
 _U32 = 1 << 32
 _INT32_MAX = 0x7FFFFFFF
 _GLOBAL_AMSL_FRAMES = frozenset({0, 5})  # MAV_FRAME_GLOBAL, GLOBAL_INT
-_GLOBAL_RELATIVE_FRAMES = frozenset({3, 6})  # GLOBAL_RELATIVE_ALT(_INT)
 _GLOBAL_TERRAIN_FRAMES = frozenset({10, 11})  # GLOBAL_TERRAIN_ALT(_INT)
 _LOCAL_NED_FRAME = 1
 # MAV_CMD NAV commands with a position (x, y, z) that the legs go through.
@@ -255,6 +255,8 @@ class DashboardOptions:
     u_max_v2: the motors' upper limit, V^2 (100 for the thesis vehicle).
     model_scale: size factor of the body model (1 = true size: 0.25 m arms).
     flush_rows: rows buffered per entity before they are sent as columns.
+    controller_tab: add the controller-internals tab to the layout (a ``ControllerLog``
+        logs into the same recording).
     """
 
     system_id: int | None = None
@@ -263,6 +265,7 @@ class DashboardOptions:
     u_max_v2: float = 100.0
     model_scale: float = 1.0
     flush_rows: int = 4096
+    controller_tab: bool = False
 
     def __post_init__(self) -> None:
         if self.system_id is not None and not (
@@ -344,8 +347,9 @@ def _series_view(origin: str, name: str) -> rrb.TimeSeriesView:
     return rrb.TimeSeriesView(origin=origin, name=name)
 
 
-def blueprint(fixed_wing: bool = False) -> rrb.Blueprint:
-    """The dashboard layout: 3D view + event log | tabs of plots, on ``vehicle_time``."""
+def blueprint(fixed_wing: bool = False, controller: bool = False) -> rrb.Blueprint:
+    """The dashboard layout: 3D view + event log | tabs of plots, on ``vehicle_time``; with
+    ``controller`` a tab of the cascade's internals (``ControllerLog``)."""
     trail = rrb.VisibleTimeRanges(
         rrb.VisibleTimeRange(
             TIMELINE,
@@ -391,10 +395,32 @@ def blueprint(fixed_wing: bool = False) -> rrb.Blueprint:
             name="flight",
         ),
     ]
+    if controller:
+        c = "controller"
+        tabs.append(
+            rrb.Grid(
+                *(
+                    _series_view(f"{c}/velocity/{a}", f"v {a}: desired next / achieved")
+                    for a in AXES
+                ),
+                *(
+                    _series_view(f"{c}/rates/{r}", f"{r[0]}: desired next / achieved")
+                    for r in RATES
+                ),
+                _series_view(f"{c}/lambda0", "lambda0 (rad/s)"),
+                _series_view(f"{c}/lambda1", "lambda1 (rad/s per N m)"),
+                _series_view(f"{c}/wrench", "wrench asked"),
+                _series_view(f"{c}/allocation/requested", "motors requested (V^2)"),
+                _series_view(f"{c}/allocation/applied", "motors applied (V^2)"),
+                _series_view(f"{c}/allocation/saturated", "saturated"),
+                grid_columns=3,
+                name="controller",
+            )
+        )
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(view_3d, rrb.TextLogView(origin=EVENTS, name="events"), row_shares=[3, 1]),
-            rrb.Tabs(*tabs, active_tab=len(tabs) - 1 if fixed_wing else 0),
+            rrb.Tabs(*tabs, active_tab=4 if fixed_wing else 0),
             column_shares=[3, 2],
         ),
         rrb.BlueprintPanel(state="collapsed"),
@@ -464,6 +490,70 @@ class _Buffer:
         self.kind = kind
         self.times: list[int] = []
         self.values: list = []
+
+
+class _Columns:
+    """Per-entity column buffers on ``TIMELINE``, sent with ``send_columns`` when an entity has
+    ``flush_rows`` rows or on ``flush`` (one call per entity and batch: rerun's per-call cost
+    is ~200 us, a row in a column ~0.1 us). ``styled``: entities whose static style (series
+    name, colour) is logged; ``logged``: entities that got data."""
+
+    def __init__(self, rec: rr.RecordingStream, flush_rows: int):
+        self.rec = rec
+        self.flush_rows = flush_rows
+        self.buffers: dict[str, _Buffer] = {}
+        self.styled: set[str] = set()
+        self.logged: set[str] = set()
+
+    def append(self, path: str, kind: str, t_us: int, value) -> None:
+        buf = self.buffers.get(path)
+        if buf is None:
+            buf = self.buffers[path] = _Buffer(kind)
+        buf.times.append(t_us)
+        buf.values.append(value)
+        if len(buf.times) >= self.flush_rows:
+            self.flush_path(path)
+
+    def style(self, path: str, style) -> None:
+        self.styled.add(path)
+        self.rec.log(path, style, static=True)
+
+    def scalar(self, path: str, t_us: int, value: float) -> None:
+        buf = self.buffers.get(path)
+        if buf is None:  # first sample: the series' name and colour, then its buffer
+            if path not in self.styled:
+                parts = path.split("/")
+                leaf = parts[-1] if parts[-1] not in _KINDS else f"{parts[-2]} {parts[-1]}"
+                self.style(path, rr.SeriesLines(names=leaf, colors=_KIND_COLORS.get(parts[-1])))
+            buf = self.buffers[path] = _Buffer("scalar")
+        buf.times.append(t_us)
+        buf.values.append(float(value))
+        if len(buf.times) >= self.flush_rows:
+            self.flush_path(path)
+
+    def flush_path(self, path: str) -> None:
+        buf = self.buffers.get(path)
+        if buf is None or not buf.times:
+            return
+        times = np.asarray(buf.times, dtype=np.int64) * 1000
+        index = [rr.TimeColumn(TIMELINE, duration=times.astype("timedelta64[ns]"))]
+        if buf.kind == "scalar":
+            columns = rr.Scalars.columns(scalars=np.asarray(buf.values, dtype=np.float64))
+        elif buf.kind == "pose":
+            arr = np.asarray(buf.values, dtype=np.float64)
+            columns = rr.Transform3D.columns(translation=arr[:, 0:3], quaternion=arr[:, 3:7])
+        elif buf.kind == "segment":
+            columns = rr.LineStrips3D.columns(strips=list(np.asarray(buf.values)))
+        else:  # "point"
+            columns = rr.Points3D.columns(positions=np.asarray(buf.values, dtype=np.float64))
+        self.rec.send_columns(path, indexes=index, columns=columns)
+        self.logged.add(path)
+        buf.times = []
+        buf.values = []
+
+    def flush(self) -> None:
+        for path in list(self.buffers):
+            self.flush_path(path)
 
 
 @dataclass(frozen=True)
@@ -548,10 +638,12 @@ class Dashboard:
             raise InvalidInputError("Dashboard: give a rerun.RecordingStream (new_recording())")
         self.rec = rec
         self.options = options if options is not None else DashboardOptions()
-        self._flush_rows = self.options.flush_rows
-        self._buffers: dict[str, _Buffer] = {}
-        self._styled: set[str] = set()
-        self._logged: set[str] = set()
+        self._cols = _Columns(rec, self.options.flush_rows)
+        self._styled = self._cols.styled
+        self._logged = self._cols.logged
+        self._append = self._cols.append
+        self._scalar = self._cols.scalar
+        self._style = self._cols.style
         self._counts: dict[str, int] = {}
         self._warnings: list[str] = []
         self._warned: set[str] = set()
@@ -584,7 +676,6 @@ class Dashboard:
         self._origin: _Reference | None = None
         self._gpi_reference: _Reference | None = None
         self._items: list[_Item] | None = None
-        self._items_from_link = False
         self._upload: _Upload | None = None
         self._mission_current: int | None = None
         self._mission_state: int | None = None
@@ -620,7 +711,9 @@ class Dashboard:
         rec.log(
             SETPOINT, rr.Points3D.from_fields(colors=[[255, 150, 40]], radii=[0.12]), static=True
         )
-        rec.send_blueprint(blueprint(False), make_active=True, make_default=True)
+        rec.send_blueprint(
+            blueprint(False, self.options.controller_tab), make_active=True, make_default=True
+        )
         if self.options.mission is not None:
             self._items = _items_from_mission(self.options.mission)
             h = self.options.mission.home
@@ -669,8 +762,7 @@ class Dashboard:
 
     def flush(self) -> None:
         """Send every buffered column to the recording."""
-        for path in list(self._buffers):
-            self._flush_path(path)
+        self._cols.flush()
 
     def finish(self) -> DashboardReport:
         """Flush (and pending STATUSTEXT chunks, pending motor samples), log what the stream
@@ -774,52 +866,6 @@ class Dashboard:
         self._event(f"link lost: no HEARTBEAT for {how_long}", rr.TextLogLevel.ERROR)
 
     # --- logging primitives --------------------------------------------------------------------
-
-    def _append(self, path: str, kind: str, t_us: int, value) -> None:
-        buf = self._buffers.get(path)
-        if buf is None:
-            buf = self._buffers[path] = _Buffer(kind)
-        buf.times.append(t_us)
-        buf.values.append(value)
-        if len(buf.times) >= self.options.flush_rows:
-            self._flush_path(path)
-
-    def _style(self, path: str, style) -> None:
-        self._styled.add(path)
-        self.rec.log(path, style, static=True)
-
-    def _scalar(self, path: str, t_us: int, value: float) -> None:
-        buf = self._buffers.get(path)
-        if buf is None:  # first sample: the series' name and colour, then its buffer
-            if path not in self._styled:
-                parts = path.split("/")
-                leaf = parts[-1] if parts[-1] not in _KINDS else f"{parts[-2]} {parts[-1]}"
-                self._style(path, rr.SeriesLines(names=leaf, colors=_KIND_COLORS.get(parts[-1])))
-            buf = self._buffers[path] = _Buffer("scalar")
-        buf.times.append(t_us)
-        buf.values.append(float(value))
-        if len(buf.times) >= self._flush_rows:
-            self._flush_path(path)
-
-    def _flush_path(self, path: str) -> None:
-        buf = self._buffers.get(path)
-        if buf is None or not buf.times:
-            return
-        times = np.asarray(buf.times, dtype=np.int64) * 1000
-        index = [rr.TimeColumn(TIMELINE, duration=times.astype("timedelta64[ns]"))]
-        if buf.kind == "scalar":
-            columns = rr.Scalars.columns(scalars=np.asarray(buf.values, dtype=np.float64))
-        elif buf.kind == "pose":
-            arr = np.asarray(buf.values, dtype=np.float64)
-            columns = rr.Transform3D.columns(translation=arr[:, 0:3], quaternion=arr[:, 3:7])
-        elif buf.kind == "segment":
-            columns = rr.LineStrips3D.columns(strips=list(np.asarray(buf.values)))
-        else:  # "point"
-            columns = rr.Points3D.columns(positions=np.asarray(buf.values, dtype=np.float64))
-        self.rec.send_columns(path, indexes=index, columns=columns)
-        self._logged.add(path)
-        buf.times = []
-        buf.values = []
 
     def _log_now(self, path: str, archetype, *, static: bool = False) -> None:
         if not static:
@@ -933,7 +979,9 @@ class Dashboard:
                 static=True,
             )
             self.rec.log(ROTORS, rr.Clear(recursive=False), static=True)
-            self.rec.send_blueprint(blueprint(True), make_active=True, make_default=True)
+            self.rec.send_blueprint(
+                blueprint(True, self.options.controller_tab), make_active=True, make_default=True
+            )
         elif vtype in _MULTIROTOR_ARMS:
             strips, colors, rotors = multirotor_model(_MULTIROTOR_ARMS[vtype], 0.25 * scale)
             self.rec.log(
@@ -1284,7 +1332,6 @@ class Dashboard:
             if wire and wire[0].seq == 0 and wire[0].frame == 0 and wire[0].command == 16:
                 wire = wire[1:]  # a WPL home item at seq 0 (MAVProxy): home, not a waypoint
             self._items = wire
-            self._items_from_link = True
             way = "downloaded from" if from_vehicle else "uploaded to"
             self._event(f"mission {way} the vehicle: {len(wire)} items")
             self._draw_mission()
@@ -1317,10 +1364,8 @@ class Dashboard:
                 if item.lat_deg is not None and item.lon_deg is not None:
                     n, e, _ = ref.to_local(item.lat_deg, item.lon_deg, home_alt)
                     north, east = n, e
-                if item.command in _LAND_COMMANDS and (item.alt_m is None or item.alt_m == 0.0):
-                    down = home_local[2] if item.frame not in _GLOBAL_AMSL_FRAMES else down
-                    if item.alt_m == 0.0 or item.alt_m is None:
-                        down = home_local[2]
+                if item.command in _LAND_COMMANDS and not item.alt_m:
+                    down = home_local[2]  # no landing altitude: the ground at home
                 elif item.alt_m is not None:
                     if item.frame in _GLOBAL_AMSL_FRAMES:
                         above_home = item.alt_m - home_alt
@@ -1424,6 +1469,90 @@ class Dashboard:
         if self._vehicle_type in _FIXED_WING_TYPES and ALPHA not in self._styled:
             lack("angle of attack", [ALPHA], 'NAMED_VALUE_FLOAT "alpha" (degrees)')
         return out
+
+
+# --- controller internals ----------------------------------------------------------------------
+
+CONTROLLER = "controller"
+_WRENCH = ("thrust_n", "tau_x_nm", "tau_y_nm", "tau_z_nm")
+_RATE_AXES = ("p", "q", "r")
+
+
+class ControllerLog:
+    """What the U-state-space cascade did each step (``QuadrotorCascade.last``, a
+    ``CascadeStep`` the pure core returns) logged to ``rec`` on ``TIMELINE``, for a runtime
+    or an in-process flight that owns the controller (the MAVLink stream does not carry it).
+
+    ``log(time_s, step, state, dt)`` once per control step, ``flush()`` at the end. The desired
+    next values are logged at ``time_s + dt``, the sample they are for, and the achieved ones
+    from ``state`` at ``time_s``, so the two series meet where the inversion delivered what it
+    asked for (the body-rate rows w(k+1) = lambda0 + lambda1 tau are exact on the thesis
+    model: the lines coincide). Entity paths (``controller/...``):
+
+    - ``velocity/{north,east,down}/desired_next`` v_d(k+1) and ``/achieved``, m/s;
+    - ``rates/{p,q,r}_deg_s/desired_next`` w_d(k+1) and ``/achieved``, deg/s;
+    - ``attitude/{roll,pitch,yaw}_deg/desired``, degrees;
+    - ``lambda0/{p,q,r}`` (rad/s) and ``lambda1/{p,q,r}`` (rad/s per N m): the inverted rate
+      rows (thesis U-model w(k+1) = lambda0 + lambda1 u);
+    - ``wrench/{thrust_n,tau_x_nm,tau_y_nm,tau_z_nm}``: what the rows asked for;
+    - ``allocation/requested/m1..m4`` (M^-1 wrench) and ``allocation/applied/m1..m4`` (after
+      the torque-priority saturation), V^2; ``allocation/saturated`` 0/1;
+    - ``tilt_limited`` 0/1.
+
+    Add the layout's tab with ``blueprint(controller=True)`` (or
+    ``DashboardOptions(controller_tab=True)`` when a Dashboard shares the recording).
+    """
+
+    def __init__(self, rec: rr.RecordingStream, *, vehicle: int = 0, flush_rows: int = 4096):
+        if not isinstance(rec, rr.RecordingStream):
+            raise InvalidInputError("ControllerLog: give a rerun.RecordingStream")
+        if not (isinstance(vehicle, int) and vehicle >= 0):
+            raise InvalidInputError(f"ControllerLog: vehicle = {vehicle!r}; give an index >= 0")
+        self.vehicle = vehicle
+        self._cols = _Columns(rec, flush_rows)
+
+    def log(self, time_s: float, step, state, dt: float) -> None:
+        """One control step: ``step`` the controller's ``last`` after it computed the command
+        for ``state`` ((12,) or (N, 12)) at ``time_s``; ``dt`` the control period, s."""
+        if not (math.isfinite(time_s) and time_s >= 0 and math.isfinite(dt) and dt > 0):
+            raise InvalidInputError(
+                f"ControllerLog.log: time_s = {time_s}, dt = {dt}; give a time >= 0 and dt > 0 s"
+            )
+        k = self.vehicle
+        x = np.atleast_2d(np.asarray(state, dtype=float))[k]
+        t = round(time_s * 1e6)
+        t_next = round((time_s + dt) * 1e6)
+        scalar = self._cols.scalar
+        c = CONTROLLER
+
+        def row(value) -> np.ndarray:
+            return np.atleast_2d(np.asarray(value, dtype=float))[k]
+
+        for axis, vd, v in zip(AXES, row(step.v_desired), x[3:6], strict=True):
+            scalar(f"{c}/velocity/{axis}/desired_next", t_next, vd)
+            scalar(f"{c}/velocity/{axis}/achieved", t, v)
+        for axis, wd, w in zip(RATES, row(step.rate_desired), x[9:12], strict=True):
+            scalar(f"{c}/rates/{axis}/desired_next", t_next, math.degrees(wd))
+            scalar(f"{c}/rates/{axis}/achieved", t, math.degrees(w))
+        for name, angle in zip(ANGLES, row(step.attitude_desired), strict=True):
+            scalar(f"{c}/attitude/{name}/desired", t, math.degrees(angle))
+        for axis, l0, l1 in zip(
+            _RATE_AXES, row(step.lambda0_rate), row(step.lambda1_rate), strict=True
+        ):
+            scalar(f"{c}/lambda0/{axis}", t, l0)
+            scalar(f"{c}/lambda1/{axis}", t, l1)
+        for name, value in zip(_WRENCH, row(step.wrench), strict=True):
+            scalar(f"{c}/wrench/{name}", t, value)
+        alloc = step.allocation
+        for i, (req, u) in enumerate(zip(row(alloc.u_request), row(alloc.u), strict=True), 1):
+            scalar(f"{c}/allocation/requested/m{i}", t, req)
+            scalar(f"{c}/allocation/applied/m{i}", t, u)
+        saturated = np.atleast_1d(alloc.saturated)[k]
+        scalar(f"{c}/allocation/saturated", t, 1.0 if saturated else 0.0)
+        scalar(f"{c}/tilt_limited", t, 1.0 if np.atleast_1d(step.tilt_limited)[k] else 0.0)
+
+    def flush(self) -> None:
+        self._cols.flush()
 
 
 # --- replay and live ----------------------------------------------------------------------------

@@ -33,6 +33,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from urllib.parse import quote
 
 from mavlink_bridge.dashboard import (
     DashboardOptions,
@@ -186,7 +187,8 @@ def main(argv: list[str] | None = None) -> int:
         rec.set_sinks(*sinks)
         if server is not None:
             rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=server.uri)
-            print(f"{PROG}: web viewer on http://127.0.0.1:{args.web_port}", file=err)
+            page = f"http://127.0.0.1:{args.web_port}/?url={quote(server.uri, safe='')}"
+            print(f"{PROG}: open {page} (gRPC viewers: rerun --connect {server.uri})", file=err)
         if args.tlog:
             report = replay_tlog(args.tlog, rec, options, stop_at_damage=args.stop_at_damage)
         else:

@@ -655,3 +655,52 @@ def test_options_are_checked():
         d.DashboardOptions(link_timeout_s=math.nan)
     with pytest.raises(ValueError, match="RecordingStream"):
         d.Dashboard("not a recording")
+
+
+# --- controller internals --------------------------------------------------------------------
+
+
+def test_controller_log_shows_the_rate_rows_deliver_what_they_ask(tmp_path):
+    """The cascade's CascadeStep per step: on the thesis model the body-rate rows
+    w(k+1) = lambda0 + lambda1 tau are exact, so the desired-next and achieved rate series
+    coincide (to the plant's RK4 substeps); the allocation stays in its box."""
+    from sim.quadrotor import QuadrotorSim
+    from uautopilot.quadrotor.cascade import QuadrotorCascade
+    from uautopilot.quadrotor.params import THESIS_QUADROTOR as P
+    from uautopilot.setpoints import PositionSetpointNed
+
+    cascade, sim, dt = QuadrotorCascade(), QuadrotorSim(), 0.004
+    rec = d.new_recording(recording_id="controller")
+    rec.save(str(tmp_path / "c.rrd"))
+    rec.send_blueprint(d.blueprint(controller=True))
+    log = d.ControllerLog(rec)
+    x = np.zeros(12)
+    x[2] = -5.0
+    setpoint = PositionSetpointNed(np.array([1.0, 0.5, -4.0]))  # climbs: motors hit a limit
+    steps = 300
+    for k in range(steps):
+        u = cascade.step(x, setpoint, dt)
+        log.log(k * dt, cascade.last, x, dt)
+        x = sim.step(x, u, dt)
+    log.flush()
+    rec.flush()
+    rec.disconnect()
+    data = d.read_recording(tmp_path / "c.rrd")
+    for axis in d.RATES:
+        t_d, w_d = series(data, f"controller/rates/{axis}/desired_next")
+        t_a, w_a = series(data, f"controller/rates/{axis}/achieved")
+        assert len(t_d) == len(t_a) == steps
+        np.testing.assert_allclose(t_d[:-1], t_a[1:], atol=1e-9)  # the same samples
+        np.testing.assert_allclose(w_d[:-1], w_a[1:], atol=0.02)  # deg/s, rates up to 200
+    assert np.abs(series(data, "controller/rates/q_deg_s/achieved")[1]).max() > 50.0
+    for axis, inertia in zip("pqr", (P.ixx_kg_m2, P.iyy_kg_m2, P.izz_kg_m2), strict=True):
+        np.testing.assert_allclose(series(data, f"controller/lambda1/{axis}")[1], dt / inertia)
+    _, sat = series(data, "controller/allocation/saturated")
+    req = np.array([series(data, f"controller/allocation/requested/m{i}")[1] for i in range(1, 5)])
+    app = np.array([series(data, f"controller/allocation/applied/m{i}")[1] for i in range(1, 5)])
+    assert app.min() >= 0.0 and app.max() <= 100.0
+    np.testing.assert_allclose(app[:, sat == 0], req[:, sat == 0], atol=1e-9)
+    assert 0 < sat.sum() < steps  # some steps asked for more than the box
+    cut = np.abs(app - req).max(axis=0)
+    assert (cut[sat == 1] > 1e-6).all()
+    assert ((req[:, sat == 1] < 0) | (req[:, sat == 1] > 100)).any(axis=0).all()
