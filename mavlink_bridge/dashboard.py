@@ -85,6 +85,13 @@ vehicle (a ground station's upload). Its mode is named from PX4's custom_mode
 
 ``finish()`` flushes and returns a ``DashboardReport``: which messages came, which entity
 paths got data, what is missing and which message would give it (also logged to ``events``).
+
+Controller internals are not on the MAVLink stream: ``ControllerLog`` logs the cascade's
+``CascadeStep`` (``QuadrotorCascade.last``) under ``controller/...`` for a runtime or an
+in-process flight that owns the controller (see its docstring for the paths).
+
+Reading back: ``read_recording(path)`` uses rerun's own reader (``rerun.chunk.RrdReader``;
+rerun 0.41 has no ``rerun.dataframe``) and returns each entity's rows on ``vehicle_time``.
 """
 
 from __future__ import annotations
