@@ -40,11 +40,13 @@ The two loops of one step, lateral first:
   (``altitude_time_constant_s``) on a flight path gamma_ref within the climb and descent limits,
   which changes at most at ``pull_up_g`` of load factor. Reference: V_c, gamma_ref, q_ref the
   turn's pitch rate (g / V) sin(phi) tan(phi) cos(theta), alpha_ref where the airspeed, alpha
-  and q rows rest (the alpha row with the gravity term (g / V)(cos(gamma) cos(phi) - 1) that
-  the wings-level linearisation lacks). In a bank the lift moves the flight path only through
-  cos(phi): the gamma and height errors are given to the design as lift-plane errors
-  (divided by cos(phi)), where the banked aircraft behaves as the wings-level model. The rows
-  airspeed and q are inverted through throttle and elevator.
+  and q rows rest with the aileron just commanded (so the flaperon's lift loss is made up by
+  alpha: in roll reversals this halves the altitude error) and with the gravity term
+  (g / V)(cos(gamma) cos(phi) - 1) in the alpha row that the wings-level linearisation lacks.
+  In a bank the lift moves the flight path only through cos(phi): the gamma and height errors
+  are given to the design as lift-plane errors (divided by cos(phi)), where the banked
+  aircraft behaves as the wings-level model. The rows airspeed and q are inverted through
+  throttle and elevator.
 
 Limits (``F16Limits``): bank <= 60 deg; the desired pitch rate is clipped so that the load
 factor stays within [nz_min, nz_max] (q = (g / V)(n - cos(gamma) cos(phi))) and below the
@@ -172,6 +174,8 @@ class RowInversion:
         # lambda1 = H[rows] does not depend on the state: check it once, invert it once.
         invert(np.zeros(p), np.zeros(p), self._h_rows, labels=labels)
         self._h_inv = np.linalg.inv(self._h_rows)
+        self._h_inv_t = tuple(tuple(r) for r in self._h_inv.tolist())
+        self._h_rows_t = tuple(tuple(r) for r in self._h_rows.tolist())
 
     @property
     def n(self) -> int:
@@ -221,18 +225,31 @@ class RowInversion:
         (u, saturated).
         """
         target = x_d_rows - self.lambda0(x, w)
-        u = self._h_inv @ target
-        sat = (u < u_min) | (u > u_max)
-        if sat.any():
-            u = np.minimum(np.maximum(u, u_min), u_max)
-            if u.size == 2 and not sat.all():
-                j = 0 if sat[1] else 1
-                h = self._h_rows[keep]
-                if h[j] != 0.0:
-                    value = (target[keep] - h[1 - j] * u[1 - j]) / h[j]
-                    u[j] = min(max(value, u_min[j]), u_max[j])
-                    sat[j] = value < u_min[j] or value > u_max[j]
-        return u, sat
+        if self._h_inv.shape != (2, 2):
+            u = self._h_inv @ target
+            sat = (u < u_min) | (u > u_max)
+            return np.minimum(np.maximum(u, u_min), u_max), sat
+        # two inputs, in floats (this runs every control step)
+        (a00, a01), (a10, a11) = self._h_inv_t
+        t0, t1 = target.tolist()
+        u0, u1 = a00 * t0 + a01 * t1, a10 * t0 + a11 * t1
+        lo0, lo1 = u_min.tolist()
+        hi0, hi1 = u_max.tolist()
+        s0, s1 = not lo0 <= u0 <= hi0, not lo1 <= u1 <= hi1
+        if s0 or s1:
+            u0, u1 = min(max(u0, lo0), hi0), min(max(u1, lo1), hi1)
+            if s0 != s1:  # one input pinned: meet the priority row with the other
+                h = self._h_rows_t[keep]
+                tk = t0 if keep == 0 else t1
+                if s1 and h[0] != 0.0:
+                    value = (tk - h[1] * u1) / h[0]
+                    u0 = min(max(value, lo0), hi0)
+                    s0 = not lo0 <= value <= hi0
+                elif s0 and h[1] != 0.0:
+                    value = (tk - h[0] * u0) / h[1]
+                    u1 = min(max(value, lo1), hi1)
+                    s1 = not lo1 <= value <= hi1
+        return np.array([u0, u1]), np.array([s0, s1])
 
 
 def case3_loop() -> RowInversion:
@@ -472,6 +489,22 @@ class F16Autopilot:
         rows = [_V, _A, _Q]
         self._ref_a = a[rows]
         self._ref_inv = np.linalg.inv(np.column_stack([a[rows, _A], b[rows, :2]]))
+        inv0 = self._ref_inv[0]
+        self._ref_k = (
+            float(inv0 @ a[rows, _V]),
+            float(inv0 @ a[rows, _GM]),
+            float(inv0 @ a[rows, _Q]),
+            float(inv0 @ b[rows, 2]),
+            float(inv0[1]),  # the gravity term enters the alpha row
+        )
+        x0 = self._lon_x0
+        self._ref_trim = (
+            float(x0[_V]),
+            float(x0[_A]),
+            float(x0[_GM]),
+            math.cos(float(x0[_GM] + x0[_A])),
+            float(m.u_trim[S.AILERON]),
+        )
         self._alpha_row = a[_A].copy()
         lim = self.limits
         self._lon_lo = np.array([-1.0, 0.0])
@@ -504,6 +537,8 @@ class F16Autopilot:
         self._lat_a = a[[_B, _P, _R]]
         m3 = np.column_stack([a[[_B, _P, _R], _R], b[[_B, _P, _R]]])
         self._lat_ref_inv = np.linalg.inv(m3)
+        self._lat_ref_p = tuple(self._lat_a[:, _P].tolist())  # the rows' p coefficients
+        self._lat_ref_r = tuple(self._lat_ref_inv[0].tolist())  # r of the solve
 
     # --- state ------------------------------------------------------------------------------
 
@@ -574,7 +609,7 @@ class F16Autopilot:
         gamma_ref = self._gamma_ref
         h_ref = self._h_ref
         h_ref_next = h_ref + v_c * math.sin(gamma_ref) * dt
-        alpha_ref, q_ref = self._reference(v_c, gamma_ref, phi)
+        alpha_ref, q_ref = self._reference(v_c, gamma_ref, phi, aileron)
         # errors of gamma and h in the lift plane (the banked aircraft moves its flight path
         # through cos(phi) of its lift): there it behaves as the wings-level design model
         lift_plane = 1.0 / max(math.cos(phi), self._cos_min)
@@ -635,27 +670,35 @@ class F16Autopilot:
         that hold it (the rudder's side force is why r differs slightly from (g / V) sin(phi)).
         """
         p = -(G0 / V) * math.tan(bank) * math.sin(theta)
-        rhs = -self._lat_a[:, _P] * p
-        rhs[0] -= (G0 / V) * math.sin(bank) * math.cos(theta)
-        r = float((self._lat_ref_inv @ rhs)[0])
+        (a0, a1, a2), (i0, i1, i2) = self._lat_ref_p, self._lat_ref_r
+        rhs0 = -a0 * p - (G0 / V) * math.sin(bank) * math.cos(theta)
+        r = i0 * rhs0 - (i1 * a1 + i2 * a2) * p
         return np.array([0.0, bank, p, r])
 
-    def _reference(self, v_c: float, gamma: float, phi: float) -> tuple[float, float]:
-        """Equilibrium alpha and q of the linear model at (V_c, gamma, bank phi).
+    def _reference(
+        self, v_c: float, gamma: float, phi: float, aileron: float
+    ) -> tuple[float, float]:
+        """Equilibrium alpha and q of the linear model at (V_c, gamma, bank phi, aileron).
 
         q is the steady turn's pitch rate (g / V) sin(phi) tan(phi) cos(theta0); alpha, with
         the elevator and throttle that hold it, solves the airspeed, alpha and q rows of
-        A dx + B du = 0, the alpha row with the gravity term of bank and climb
-        (g / V)(cos(gamma) cos(phi) - 1) that the wings-level linearisation lacks.
+        A dx + B du = 0 with the aileron as a known input (its flaperon lift), the alpha row
+        with the gravity term of bank and climb (g / V)(cos(gamma) cos(phi) - 1) that the
+        wings-level linearisation lacks.
         """
-        x0 = self._lon_x0
-        theta0 = x0[_GM] + x0[_A]
-        q = (G0 / v_c) * math.sin(phi) * math.tan(phi) * math.cos(theta0)
-        a = self._ref_a
-        rhs = -(a[:, _V] * (v_c - x0[_V]) + a[:, _GM] * (gamma - x0[_GM]) + a[:, _Q] * q)
-        rhs[1] -= (G0 / v_c) * (math.cos(gamma) * math.cos(phi) - 1.0)
-        d_alpha = float(self._ref_inv[0] @ rhs)
-        return float(x0[_A] + d_alpha), q
+        v0, alpha0, gamma0, cos_theta0, ail0 = self._ref_trim
+        k_v, k_gamma, k_q, k_ail, k_gravity = self._ref_k
+        q = (G0 / v_c) * math.sin(phi) * math.tan(phi) * cos_theta0
+        gravity = (G0 / v_c) * (math.cos(gamma) * math.cos(phi) - 1.0)
+        # d alpha = first row of M^-1 applied to the rows' right-hand side, term by term
+        d_alpha = -(
+            k_v * (v_c - v0)
+            + k_gamma * (gamma - gamma0)
+            + k_q * q
+            + k_ail * (aileron - ail0)
+            + k_gravity * gravity
+        )
+        return alpha0 + d_alpha, q
 
     def _q_limits(self, V: float, gamma: float, phi: float) -> tuple[float, float]:
         """Pitch-rate bounds from the load factor and the alpha limit."""
