@@ -113,6 +113,9 @@ _JSB_STATE_OF = {
     "altitude": ("Alt", FT),
 }
 
+_CMD_MIN = tuple(S.COMMAND_MIN.tolist())
+_CMD_MAX = tuple(S.COMMAND_MAX.tolist())
+
 _libc = ctypes.CDLL(None)
 
 
@@ -261,6 +264,9 @@ class F16Sim:
         self._home_ecef = pymap3d.geodetic2ecef(h.lat_deg, h.lon_deg, h.alt_amsl_m, self._ell)
         self._fdm, self.trim_result = self._build(initial)
         self._steps = 0
+        self._dt_cached, self._n_cached = math.nan, 0
+        pm = self._fdm.get_property_manager()
+        self._cmd_nodes = [pm.get_node(p) for p in _CMD_PROPS]
         self._command = self.trim_result.command.copy()
         self._state = self._read()
         self._x0 = self._state
@@ -364,22 +370,24 @@ class F16Sim:
                 f"command: shape {u.shape} given, (4,) expected: aileron, elevator, rudder, "
                 "throttle"
             )
-        bad = ~np.isfinite(u)
-        if bad.any():
-            name = S.COMMAND_NAMES[int(np.argmax(bad))]
-            raise InvalidInputError(
-                f"command: {name} is {u[int(np.argmax(bad))]}; give a finite normalised value "
-                "(the plant holds no default)"
-            )
-        n = self._substeps(dt)
-        u = np.clip(u, S.COMMAND_MIN, S.COMMAND_MAX)
-        fdm = self._fdm
-        for prop, value in zip(_CMD_PROPS, u.tolist(), strict=True):
-            fdm[prop] = value
+        values = u.tolist()
+        for name, value in zip(S.COMMAND_NAMES, values, strict=True):
+            if not math.isfinite(value):
+                raise InvalidInputError(
+                    f"command: {name} is {value}; give a finite normalised value (the plant "
+                    "holds no default)"
+                )
+        n = self._n_cached if dt == self._dt_cached else self._substeps(dt)
+        clamped = [
+            min(max(v, lo), hi) for v, lo, hi in zip(values, _CMD_MIN, _CMD_MAX, strict=True)
+        ]
+        for node, value in zip(self._cmd_nodes, clamped, strict=True):
+            node.set_double_value(value)
+        run = self._fdm.run
         for _ in range(n):
-            fdm.run()
+            run()
         self._steps += n
-        self._command = u
+        self._command = np.array(clamped)
         self._state = self._read()
         return self._state
 
@@ -394,6 +402,7 @@ class F16Sim:
                 f"dt = {dt!r} s: must be a whole multiple of the physics step "
                 f"{self.physics_dt:g} s ({1.0 / self.physics_dt:g} Hz)"
             )
+        self._dt_cached, self._n_cached = value, n
         return n
 
     def _read(self) -> np.ndarray:
