@@ -169,13 +169,20 @@ def test_the_box_is_flown_to_its_end_and_ends_in_an_orbit_around_the_last_waypoi
     k3 = round(next(t for t, ev in events if isinstance(ev, ItemReached) and ev.seq == 3) / DT)
     assert outs[k3 - 1].setpoint.airspeed_m_s == 180.0
     assert outs[k3].setpoint.airspeed_m_s == 200.0
-    # the final orbit: established, around waypoint 5 at the default 4,000 m radius
-    assert any(isinstance(ev, OrbitEstablished) and ev.seq == 0 for _, ev in events)
-    last = states[-300:]
-    radius = np.hypot(last[:, S.N] - 0.0, last[:, S.E] - 1000.0)
+    # the final orbit: a clockwise 4,000 m circle through where waypoint 5 was reached,
+    # tangent to the course there: established at once, then flown
+    k5 = round(next(t for t, ev in events if isinstance(ev, ItemReached) and ev.seq == 5) / DT)
+    assert any(
+        isinstance(ev, OrbitEstablished) and ev.seq == 0 and t == k5 * DT for t, ev in events
+    )
+    cn, ce, cd = outs[-1].target_ned
+    assert math.hypot(cn - states[k5, S.N], ce - states[k5, S.E]) == pytest.approx(4000.0)
+    assert math.hypot(cn - 0.0, ce - 1000.0) <= 4000.0 + 300.0
+    radius = np.hypot(states[k5:, S.N] - cn, states[k5:, S.E] - ce)
     assert np.abs(radius - 4000.0).max() < 150.0
+    assert all(o.setpoint.course_rate_rad_s > 0.0 for o in outs[k5:])  # clockwise
     assert outs[-1].phase == F16NavPhase.ORBIT
-    assert outs[-1].setpoint.down_m == pytest.approx(-11000 * FT)
+    assert cd == pytest.approx(-11000 * FT)
 
 
 def test_a_timed_counter_clockwise_loiter_then_rtl_orbits_home():
@@ -240,7 +247,8 @@ def test_before_start_the_aircraft_orbits_where_it_was_and_rtl_flies_home():
     outs, events, _ = fly(nav, ac, 200.0)
     assert reached(events) == [] and not nav.complete
     assert all(o.phase == F16NavPhase.IDLE for o in outs)
-    assert outs[0].target_ned == (0.0, 0.0, -3048.0)
+    # a clockwise circle through where it was, tangent to its course (north): centre 4 km east
+    assert outs[0].target_ned == pytest.approx((0.0, 4000.0, -3048.0))
     ac.n, ac.e = 20000.0, -5000.0  # somewhere else
     nav.return_to_launch()
     outs, events, _ = fly(nav, ac, 600.0)

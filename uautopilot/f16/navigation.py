@@ -22,16 +22,20 @@ How a mission is flown:
   (within 10 % of R or 150 m, course within 20 deg); it must be the last item (nothing after
   it would run).
 - NAV_LOITER_TIME: as LOITER_UNLIM for param1 seconds once established, then the next item.
-- NAV_RETURN_TO_LAUNCH: fly to home at the RTL altitude (the current one, at least
-  ``min_height_m`` above home, or ``rtl_height_m`` if given) and orbit home; the last item.
+- NAV_RETURN_TO_LAUNCH: orbit home (``loiter_radius_m``, clockwise) at the RTL altitude (the
+  current one, at least ``min_height_m`` above home, or ``rtl_height_m`` if given): far away
+  the orbit's vector field points at home, so this is "fly home and orbit" in one; reached
+  when established, the last item.
 - DO_CHANGE_SPEED: param1 0 (airspeed) or 1 (ground speed: the same in still air); param2 the
   speed in m/s, -1 no change, -2 back to ``cruise_speed_m_s``. Applies at once.
-- The mission ends in an orbit, not a landing: after the last item the aircraft orbits the
-  last waypoint (at ``loiter_radius_m``, clockwise), or goes on with the orbit it was flying
-  (loiter, RTL). MissionComplete is emitted when the last item is reached (an orbit item
-  without a time: when established).
-- Before ``start`` the aircraft orbits where it was first seen; ``return_to_launch()`` flies
-  home and orbits it at any time.
+- The mission ends in an orbit, not a landing: after a last waypoint the aircraft flies a
+  clockwise circle of ``loiter_radius_m`` through the point where it reached it, tangent to
+  its course there (it is on the orbit at once; one centred on the waypoint would have to be
+  spiralled out to from its centre); after a loiter or RTL it goes on with that orbit.
+  MissionComplete is emitted when the last item is reached (an orbit item without a time:
+  when established).
+- Before ``start`` the aircraft orbits the same way from where it was first seen;
+  ``return_to_launch()`` flies home and orbits it at any time.
 - Not flown by a fixed-wing start in the air, rejected at load with the reason: NAV_TAKEOFF,
   NAV_LAND, CONDITION_YAW, DO_CHANGE_SPEED of climb or descent speed.
 
@@ -553,7 +557,6 @@ class F16Navigator:
         self._complete = False
         self._item_started = False
         self._target = (0.0, 0.0, 0.0)
-        self._rtl_home = False
         self._orbit_seq = 0
         self._established = False
         self._orbit_time = 0.0
@@ -614,27 +617,21 @@ class F16Navigator:
         events: list[NavEvent] = []
         if not self._started:
             if self._orbit is None:
-                self._set_orbit(n, e, d, self.params.loiter_radius_m, True, 0)
+                self._tangent_orbit(n, e, d, course)
             return self._orbit_output(n, e, course, V, dt, events, F16NavPhase.IDLE, 0)
         # An item reached this step hands over to the next one in the same step.
         for _ in range(len(self._items) + 2):
             self._advance(n, e, d, events)
             if self._index >= len(self._items):  # the final orbit
-                if self._orbit is None:
-                    tn, te, td = self._target
-                    self._set_orbit(tn, te, td, self.params.loiter_radius_m, True, 0)
+                if self._orbit is None:  # after a waypoint: a circle through where it is
+                    self._tangent_orbit(n, e, self._target[2], course)
                 return self._orbit_output(n, e, course, V, dt, events, F16NavPhase.ORBIT, 0)
             it = self._items[self._index]
-            if it.kind == _Kind.WAYPOINT or (it.kind == _Kind.RTL and not self._rtl_home):
+            if it.kind == _Kind.WAYPOINT:
                 out = self._leg_output(it, n, e, course, V, events)
                 if out is not None:
                     return out
-                if it.kind == _Kind.RTL:  # home: orbit it
-                    self._rtl_home = True
-                    tn, te, td = self._target
-                    self._set_orbit(tn, te, td, it.radius_m, True, it.seq)
-                else:
-                    self._reach(it, events)
+                self._reach(it, events)
                 continue
             out = self._orbit_output(n, e, course, V, dt, events, F16NavPhase.ORBIT, it.seq)
             if self._established and (math.isinf(it.hold_s) or self._orbit_time >= it.hold_s):
@@ -672,17 +669,23 @@ class F16Navigator:
         if it.kind == _Kind.WAYPOINT:
             self._orbit = None
             self._target = (it.north_m, it.east_m, d if it.down_m is None else it.down_m)
-        elif it.kind == _Kind.RTL:
+        elif it.kind == _Kind.RTL:  # the orbit of home: its field leads home from afar
             p = self.params
             down = d if p.rtl_height_m is None else -p.rtl_height_m
-            self._orbit = None
-            self._rtl_home = False
-            self._target = (0.0, 0.0, min(down, -p.min_height_m))
+            self._set_orbit(0.0, 0.0, min(down, -p.min_height_m), it.radius_m, True, it.seq)
         else:
             north = n if it.north_m is None else it.north_m
             east = e if it.east_m is None else it.east_m
             down = d if it.down_m is None else it.down_m
             self._set_orbit(north, east, down, it.radius_m, it.clockwise, it.seq)
+
+    def _tangent_orbit(self, n: float, e: float, d: float, course: float) -> None:
+        """The final (or idle) orbit: clockwise, through (n, e), tangent to the course there,
+        so the aircraft is on it at once (an orbit centred on it must be spiralled out to)."""
+        radius = self.params.loiter_radius_m
+        self._set_orbit(
+            n - radius * math.sin(course), e + radius * math.cos(course), d, radius, True, 0
+        )
 
     def _set_orbit(self, n, e, d, radius, clockwise, seq) -> None:
         self._orbit = (n, e, d, radius, clockwise)
