@@ -6,7 +6,9 @@ Nothing else in the project imports pymavlink: build messages as
 common dialect), so no process-wide environment variable (MAVLINK20, MAVLINK_DIALECT) is read
 or set, and ``mavutil`` is never used.
 
-Framing and decoding are ours, the message classes pymavlink's. pymavlink's stream parser
+Framing, decoding and (for the message types whose fields are all numbers: every hot one)
+packing are ours, the message classes pymavlink's (:class:`_PackPlan` gives pymavlink's bytes
+at about half its cost). pymavlink's stream parser
 (``MAVLink.parse_char`` / ``parse_buffer``) has three pitfalls for a vehicle link (see
 MAVLINK_NOTES, tests/bridge):
 
@@ -140,6 +142,88 @@ def _plan(msgid: int) -> _DecodePlan:
     plan = _PLANS.get(msgid)
     if plan is None:
         plan = _PLANS[msgid] = _DecodePlan(mavlink.mavlink_map[msgid])
+    return plan
+
+
+_HEADER_V2_PACK = struct.Struct("<BBBBBBHB").pack  # the MAVLink 2 header after its start byte
+_STX_V2_BYTE = bytes((STX_V2,))
+
+
+class _PackPlan:
+    """How to pack one message type as pymavlink's ``msg.pack(mav)`` does, faster (built once).
+
+    pymavlink's pack hands the message's fields, in wire order with the arrays spread out, to
+    the class's ``struct.Struct`` and frames the payload (MAVLink 2 trailing-zero truncation,
+    header, CRC with CRC_EXTRA) in about 3-5 us, most of it the framing's objects. This gives
+    the same Struct the same values in the same order and frames them with one header pack and
+    fastcrc: the same bytes (tests/bridge/test_link.py packs every message of the dialect both
+    ways). Only for types whose fields are all numbers: pymavlink packs the char fields from
+    private ``_<name>_raw`` attributes, so those keep its own pack.
+    """
+
+    __slots__ = ("crc_extra", "msgid", "payload")
+
+    def __init__(self, cls: type[mavlink.MAVLink_message]):
+        self.msgid = cls.id
+        self.crc_extra = bytes((cls.crc_extra,))
+        names = list(cls.ordered_fieldnames)  # wire order
+        counts = list(cls.array_lengths)  # wire order too: 0 for a scalar
+        pack = cls.unpacker.pack
+        get = operator.attrgetter(*names)
+        if len(names) == 1:
+            only = names[0]
+            get = lambda msg: (getattr(msg, only),)  # noqa: E731 - attrgetter of one name
+        if not any(counts):
+            self.payload = lambda msg: pack(*get(msg))
+        else:
+            pairs = tuple(enumerate(counts))
+
+            def payload(msg):
+                values = get(msg)
+                args = []
+                for i, n in pairs:
+                    if n:
+                        args.extend(values[i][:n])  # pymavlink packs v[0] .. v[n - 1]
+                    else:
+                        args.append(values[i])
+                return pack(*args)
+
+            self.payload = payload
+
+    @staticmethod
+    def supports(cls: type[mavlink.MAVLink_message]) -> bool:
+        return "char" not in cls.fieldtypes and "s" not in cls.unpacker.format
+
+    def frame(self, msg, seq: int, system_id: int, component_id: int) -> bytes:
+        """The MAVLink 2 frame of ``msg`` (unsigned); raises what struct raises for bad fields."""
+        payload = self.payload(msg)
+        payload = payload.rstrip(b"\x00") or payload[:1]  # MAVLink 2: at least one byte
+        msgid = self.msgid
+        body = (
+            _HEADER_V2_PACK(
+                len(payload), 0, 0, seq, system_id, component_id, msgid & 0xFFFF, msgid >> 16
+            )
+            + payload
+        )
+        crc = _mcrf4xx(self.crc_extra, _mcrf4xx(body, 0xFFFF))
+        return _STX_V2_BYTE + body + crc.to_bytes(2, "little")
+
+
+_PACK_PLANS: dict[type, _PackPlan | None] = {}
+#: what packing a message with a bad field value raises (struct, a missing attribute, ...)
+_PACK_ERRORS = (struct.error, TypeError, ValueError, AttributeError, OverflowError, IndexError)
+
+
+def _pack_plan(cls: type) -> _PackPlan | None:
+    """The pack plan of a message class of the dialect (None: pymavlink's own pack)."""
+    try:
+        return _PACK_PLANS[cls]
+    except KeyError:
+        pass
+    plan = None
+    if mavlink.mavlink_map.get(getattr(cls, "id", None)) is cls and _PackPlan.supports(cls):
+        plan = _PackPlan(cls)
+    _PACK_PLANS[cls] = plan
     return plan
 
 
@@ -774,10 +858,22 @@ class Link:
                 tlog.write(raw)
 
     def _pack(self, msg: mavlink.MAVLink_message) -> bytes:
+        """The frame of ``msg`` with our ids and the next sequence number. Unlike
+        ``msg.pack(mav)``, the link's packer leaves the message object as it is (its
+        ``_header``, ``_msgbuf``, ``_crc`` describe what it was decoded from, if anything)."""
         mav = self._mav
+        plan = _pack_plan(type(msg))
+        if plan is not None and not mav.signing.sign_outgoing:
+            try:
+                raw = plan.frame(msg, mav.seq, mav.srcSystem, mav.srcComponent)
+            except _PACK_ERRORS:
+                pass  # a bad field: pymavlink's pack below raises what it always raised
+            else:
+                mav.seq = (mav.seq + 1) & 0xFF
+                return raw
         try:
             raw = msg.pack(mav)
-        except (struct.error, TypeError, ValueError, AttributeError, OverflowError) as exc:
+        except _PACK_ERRORS as exc:
             kind = msg.get_type() if hasattr(msg, "get_type") else type(msg).__name__
             raise InvalidInputError(
                 f"cannot pack {kind}: {exc}; check the field values against the message "

@@ -26,6 +26,7 @@ from mavlink_bridge.link import (
     LinkClosed,
     LinkError,
     LossModel,
+    _pack_plan,
     decode_frame,
     mavlink,
 )
@@ -287,6 +288,56 @@ def test_decode_frame_equals_pymavlink_decode_for_every_message_of_the_dialect()
                 assert got.get_payload() == want.get_payload()
                 checked += 1
     assert checked > 2 * len(mavlink.mavlink_map)
+
+
+def test_link_pack_equals_pymavlink_pack_for_every_message_of_the_dialect():
+    """The link's own packer (numeric message types) gives pymavlink's bytes: random field
+    values, an all-zero payload (MAVLink 2 keeps one byte), and sequence numbers up to 255."""
+    rng = random.Random(5)
+    fast = 0
+    for msgid, cls in mavlink.mavlink_map.items():
+        size = cls.unpacker.size
+        payloads = [rng.randbytes(size) for _ in range(3)] + [bytes(size)]
+        payloads.append(rng.randbytes(size // 2) + bytes(size - size // 2))  # trailing zeros
+        for payload in payloads:
+            msg = decode_frame(crafted(msgid, payload))  # valid values of every field type
+            seq, sysid, compid = rng.randrange(256), rng.randrange(256), rng.randrange(256)
+            link = Link.open("udpout:127.0.0.1:9", system_id=sysid, component_id=compid)
+            try:
+                link._mav.seq = seq
+                got = link._pack(msg)
+                assert link._mav.seq == (seq + 1) % 256
+            finally:
+                link.close()
+            want = packed(msg, seq, sysid, compid)
+            assert got == want, cls.msgname
+            plan = _pack_plan(cls)
+            if plan is not None:  # its own bytes, not a fallback to pymavlink's pack
+                assert plan.frame(msg, seq, sysid, compid) == want, cls.msgname
+        fast += _pack_plan(cls) is not None
+    assert fast > 150  # all but the ~30 types with char fields take the link's packer
+    for name in ("ODOMETRY", "HIL_SENSOR", "HIL_GPS", "HIL_STATE_QUATERNION"):
+        assert _pack_plan(getattr(mavlink, f"MAVLink_{name.lower()}_message")) is not None
+    assert _pack_plan(mavlink.MAVLink_hil_actuator_controls_message) is not None
+    assert _pack_plan(mavlink.MAVLink_statustext_message) is None  # char field: pymavlink's
+
+
+def test_link_pack_of_bad_fields_fails_as_pymavlink_pack_does():
+    link = Link.open("udpout:127.0.0.1:9", system_id=1, component_id=1)
+    try:
+        short = mavlink.MAVLink_hil_actuator_controls_message(0, [0.5] * 15, 1, 1)
+        for bad in (
+            mavlink.MAVLink_heartbeat_message(2, 12, 1.5, 0, 3, 3),  # float in a uint8
+            mavlink.MAVLink_heartbeat_message(2, 12, 300, 0, 3, 3),  # out of range
+            short,  # an array one short (pymavlink: IndexError)
+        ):
+            with pytest.raises(InvalidInputError, match="cannot pack"):
+                link._pack(bad)
+        assert link._mav.seq == 0
+        long = mavlink.MAVLink_hil_actuator_controls_message(0, [0.5] * 17, 1, 1)
+        assert link._pack(long) == packed(long)  # pymavlink packs the first 16, so do we
+    finally:
+        link.close()
 
 
 def test_decode_frame_refuses_anything_but_one_good_frame():
