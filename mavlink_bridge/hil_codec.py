@@ -45,7 +45,9 @@ step):
 Geodesy: NED <-> (lat, lon, alt AMSL) is ``uautopilot.mission.geodetic_to_ned`` (pymap3d on the
 home-altitude surface, down = -(alt - home alt)), the convention the missions use, so the
 simulator's GPS and the mission's waypoints agree. Its inverse here is solved by Newton steps
-on that same pymap3d function (``local_to_geodetic``, to 0.1 mm), 15x cheaper per step than
+(``local_to_geodetic``, to 0.1 mm) on pymap3d's own formulas (WGS-84 ECEF, the ENU rotation at
+home) evaluated with ``math`` on floats, which agree with pymap3d's numpy evaluation to 1e-9 m
+(bit for bit in ~99 % of points) at a tenth of its cost: ~100x cheaper per step than
 ``mission.ned_to_geodetic``.
 
 What the autopilot sees: the wire carries float32. ``measure(state)`` is exactly the state
@@ -301,19 +303,54 @@ def _inverse_jacobian(home: HomePosition) -> tuple[float, float, float, float]:
     return d / det, -b / det, -c / det, a / det
 
 
+#: WGS-84, as pymap3d's Ellipsoid.from_name("wgs84")
+_WGS84_A = 6378137.0
+_WGS84_B = 6356752.31424518
+
+
+def _ecef(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+    """pymap3d.geodetic2ecef (WGS-84), the same formula evaluated with math."""
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    cos_lat, sin_lat = math.cos(lat), math.sin(lat)
+    n = _WGS84_A**2 / math.hypot(_WGS84_A * cos_lat, _WGS84_B * sin_lat)
+    return (
+        (n + alt_m) * cos_lat * math.cos(lon),
+        (n + alt_m) * cos_lat * math.sin(lon),
+        (n * (_WGS84_B / _WGS84_A) ** 2 + alt_m) * sin_lat,
+    )
+
+
+@functools.lru_cache(maxsize=16)
+def _home_frame(home: HomePosition) -> tuple[float, ...]:
+    """Home's ECEF position and the sines and cosines of its latitude and longitude."""
+    lat0, lon0 = math.radians(home.lat_deg), math.radians(home.lon_deg)
+    x0, y0, z0 = _ecef(home.lat_deg, home.lon_deg, home.alt_amsl_m)
+    return x0, y0, z0, math.sin(lat0), math.cos(lat0), math.sin(lon0), math.cos(lon0)
+
+
+def _north_east(lat_deg: float, lon_deg: float, home: HomePosition) -> tuple[float, float]:
+    """north, east of ``geodetic_to_ned`` (pymap3d.geodetic2ned on the home-altitude surface)
+    by pymap3d's formulas on floats: equal to it within 1e-9 m."""
+    x0, y0, z0, sin_lat0, cos_lat0, sin_lon0, cos_lon0 = _home_frame(home)
+    x, y, z = _ecef(lat_deg, lon_deg, home.alt_amsl_m)
+    u, v, w = x - x0, y - y0, z - z0
+    t = cos_lon0 * u + sin_lon0 * v  # pymap3d.uvw2enu
+    return -sin_lat0 * t + cos_lat0 * w, -sin_lon0 * u + cos_lon0 * v
+
+
 def local_to_geodetic(
     north_m: float, east_m: float, down_m: float, home: HomePosition
 ) -> tuple[float, float, float]:
     """(lat_deg, lon_deg, alt_amsl_m) of a local NED point: the inverse of
     ``uautopilot.mission.geodetic_to_ned`` (same convention as ``mission.ned_to_geodetic``),
-    solved by Newton steps on it to 0.1 mm (two or three pymap3d calls within tens of km)."""
+    solved by Newton steps on it to 0.1 mm (one or two evaluations within tens of km)."""
     j00, j01, j10, j11 = _inverse_jacobian(home)
     lat, lon = home.lat_deg, home.lon_deg
     rn, re = north_m, east_m
     for _ in range(8):
         lat += j00 * rn + j01 * re
         lon += j10 * rn + j11 * re
-        n, e, _ = geodetic_to_ned(lat, lon, home.alt_amsl_m, home)
+        n, e = _north_east(lat, lon, home)
         rn, re = north_m - n, east_m - e
         if abs(rn) < 1e-4 and abs(re) < 1e-4:
             break

@@ -98,6 +98,18 @@ def test_local_to_geodetic_inverts_the_pymap3d_convention(ned):
     assert alt == HOME.alt_amsl_m - ned[2]
 
 
+def test_float_geodesy_equals_pymap3d_within_a_nanometre():
+    """local_to_geodetic's Newton steps evaluate pymap3d's formulas with math: the same
+    north/east as geodetic_to_ned (numpy inside pymap3d) within 1e-9 m out to ~50 km."""
+    rng = np.random.default_rng(7)
+    for dlat, dlon in rng.uniform(-0.45, 0.45, (400, 2)):
+        lat, lon = HOME.lat_deg + dlat, HOME.lon_deg + dlon
+        n, e, _ = geodetic_to_ned(lat, lon, HOME.alt_amsl_m, HOME)
+        n_f, e_f = hc._north_east(lat, lon, HOME)
+        assert abs(n_f - n) < 1e-9 and abs(e_f - e) < 1e-9
+    assert hc._north_east(HOME.lat_deg, HOME.lon_deg, HOME) == (0.0, 0.0)
+
+
 def test_hil_state_quaternion_position_against_pymap3d():
     x = np.zeros(12)
     x[0:3] = (250.0, -75.0, -40.0)
