@@ -129,7 +129,7 @@ def _saturated(controller, u: np.ndarray, armed: bool) -> bool:
 
 
 def fly_mission(
-    mission: Mission, config: FlightConfig | None = None, controller=None
+    mission: Mission, config: FlightConfig | None = None, controller=None, observer=None
 ) -> FlightResult:
     """Fly ``mission`` from the ground at home; ``controller`` defaults to the U-state-space
     cascade built from ``config.controller_params`` (any ``step(state, setpoint, dt) -> u``).
@@ -138,6 +138,8 @@ def fly_mission(
     guidance, the state as the simulator link reports it (``hil_codec.measure``: float32) and
     the command as the simulator applies it (``hil_codec.measure_actuators``), so an
     in-process flight and a SITL flight over MAVLink are the same simulation.
+    ``observer(t, state, u, guidance_output, controller, dt)``, if given, is called each step
+    after the controller (``mavlink_bridge.flight_recording`` records a flight with it).
     """
     cfg = config if config is not None else FlightConfig()
     dt = cfg.dt
@@ -184,6 +186,8 @@ def fly_mission(
             takeoff_t = t
         u = controller.step(y, g.setpoint, dt) if flying else zeros
         u = hil_codec.measure_actuators(u if np.isfinite(u).all() else zeros)
+        if observer is not None:
+            observer(t, y, u, g, controller, dt)
         x = plant.step(x, u, dt)
         # --- record --------------------------------------------------------------------------
         states[k], commands[k] = x, u

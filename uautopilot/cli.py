@@ -10,6 +10,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 
 def _cmd_thesis(args: argparse.Namespace) -> int:
@@ -84,7 +85,16 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             wind=wind,
             timeout_s=args.timeout,
         )
-        result = fly_mission(mission, config)
+        recording = None
+        if args.rrd:
+            from mavlink_bridge.flight_recording import FlightRecording
+
+            recording = FlightRecording(args.rrd, mission)
+        result = fly_mission(
+            mission, config, observer=recording.observe if recording is not None else None
+        )
+        if recording is not None:
+            recording.close()
         if args.trajectory:
             result.save(args.trajectory)
     except UAutopilotError as exc:
@@ -111,13 +121,23 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
     try:
         mission = load_mission(args.mission)
         log = sys.stderr if args.verbose else None
+        tlog = args.tlog
+        if args.rrd and not tlog:
+            tlog = str(Path(args.rrd).with_suffix(".tlog"))
         result = fly_sitl(
             mission,
             speed_factor=args.speed_factor,
             timeout_s=args.timeout,
-            tlog_path=args.tlog,
+            tlog_path=tlog,
             log=log,
         )
+        if args.rrd:
+            from mavlink_bridge.dashboard import DashboardOptions, new_recording, replay_tlog
+
+            rec = new_recording()
+            rec.save(args.rrd)
+            replay_tlog(tlog, rec, DashboardOptions(mission=mission))
+            rec.flush()
     except UAutopilotError as exc:
         print(f"uautopilot sitl: {exc}", file=sys.stderr)
         return 2
@@ -129,7 +149,11 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
 
 
 #: Subcommands that are whole programs of their own (their options are theirs).
-_PROGRAMS = {"sim": "sim.server", "run": "mavlink_bridge.runtime"}
+_PROGRAMS = {
+    "sim": "sim.server",
+    "run": "mavlink_bridge.runtime",
+    "dashboard": "mavlink_bridge.dashboard_cli",
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -190,12 +214,24 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="write the trajectory to FILE.csv or FILE.npz",
     )
+    fly.add_argument(
+        "--rrd",
+        default=None,
+        metavar="FILE.rrd",
+        help="record the flight for rerun (same entity paths as `dashboard`, plus "
+        "the controller's internals)",
+    )
     fly.set_defaults(func=_cmd_fly)
 
     sub.add_parser(
         "sim", help="the lockstep simulator server (TCP 4560); see sim --help", add_help=False
     )
     sub.add_parser("run", help="the offboard autopilot runtime; see run --help", add_help=False)
+    sub.add_parser(
+        "dashboard",
+        help="a live MAVLink stream or a .tlog in rerun; see dashboard --help",
+        add_help=False,
+    )
     sitl = sub.add_parser(
         "sitl",
         help="simulator + autopilot as two processes over MAVLink; with MISSION, fly it",
@@ -221,6 +257,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="FILE.tlog",
         help="write the autopilot's MAVLink telemetry log",
+    )
+    sitl.add_argument(
+        "--rrd",
+        default=None,
+        metavar="FILE.rrd",
+        help="record the flight for rerun (from its .tlog: kept beside FILE.rrd "
+        "unless --tlog names another)",
     )
     sitl.add_argument("--verbose", action="store_true", help="show the processes' output")
     sitl.set_defaults(func=_cmd_sitl)

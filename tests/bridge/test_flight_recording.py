@@ -1,0 +1,78 @@
+"""`uautopilot fly --rrd` and `uautopilot sitl --rrd`: the same dashboard, flown either way."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mavlink_bridge.dashboard as d
+
+MISSION = Path(__file__).resolve().parents[2] / "missions" / "takeoff_hover_land.waypoints"
+
+
+def _record(command: str, path: Path) -> dict:
+    out = subprocess.run(
+        [sys.executable, "-m", "uautopilot", command, str(MISSION), "--rrd", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    return d.read_recording(path)
+
+
+@pytest.fixture(scope="module")
+def fly_rrd(tmp_path_factory):
+    return _record("fly", tmp_path_factory.mktemp("fly") / "fly.rrd")
+
+
+def _scalars(data, path):
+    e = data[path]
+    return e.times_s("Scalars:scalars"), np.array(
+        [v[0] for v in e.values("Scalars:scalars") if v is not None]
+    )
+
+
+def test_fly_rrd_has_the_dashboard_and_the_controller_internals(fly_rrd):
+    for path in (
+        d.VEHICLE,
+        d.WAYPOINTS,
+        "plots/motors/m1",
+        d.position_path("down"),
+        "controller/rates/p_deg_s/desired_next",
+        "controller/allocation/applied/m1",
+        "controller/lambda1/p",
+    ):
+        assert path in fly_rrd, path
+    # the telemetry rate on vehicle time: ~20 Hz attitude over a ~16 s flight
+    t, roll = _scalars(fly_rrd, d.attitude_path("roll_deg"))
+    assert 0.9 * 20 * (t[-1] - t[0]) <= len(roll) <= 1.1 * 20 * (t[-1] - t[0]) + 2
+    for m in ("m1", "m2", "m3", "m4"):
+        _, u = _scalars(fly_rrd, f"plots/motors/{m}")
+        assert u.min() >= 0.0 and u.max() <= 100.0 and u.max() > 20.0
+    # it hovered at 5 m and ended on the ground at the LAND item (home)
+    _, down = _scalars(fly_rrd, d.position_path("down"))
+    assert down.min() == pytest.approx(-5.0, abs=0.3)
+    final = np.array(fly_rrd[d.VEHICLE].rows("Transform3D:translation")[-1][1][0])
+    np.testing.assert_allclose(final, [0.0, 0.0, 0.0], atol=0.3)
+
+
+def test_fly_rrd_controller_rows_deliver_the_desired_rates(fly_rrd):
+    t_d, desired = _scalars(fly_rrd, "controller/rates/q_deg_s/desired_next")
+    t_a, achieved = _scalars(fly_rrd, "controller/rates/q_deg_s/achieved")
+    common, i_d, i_a = np.intersect1d(np.round(t_d, 6), np.round(t_a, 6), return_indices=True)
+    assert len(common) > 1000
+    # the rate rows are inverted exactly on the model; the plant (RK4, 4 substeps) is close
+    assert np.max(np.abs(desired[i_d] - achieved[i_a])) < 0.5
+
+
+@pytest.mark.slow
+def test_sitl_rrd_has_the_same_dashboard_entities(fly_rrd, tmp_path):
+    sitl = _record("sitl", tmp_path / "sitl.rrd")
+    dashboard_paths = {p for p in fly_rrd if not p.startswith("controller/")}
+    assert dashboard_paths - set(sitl) <= {"__properties"}
+    _, down_fly = _scalars(fly_rrd, d.position_path("down"))
+    _, down_sitl = _scalars(sitl, d.position_path("down"))
+    assert down_sitl.min() == pytest.approx(down_fly.min(), abs=0.05)
