@@ -200,6 +200,11 @@ _NAMES = {
 }
 
 
+def v_landed(commander: Commander) -> bool:
+    """The commander's vehicle is on the ground."""
+    return bool(commander.vehicle.is_landed())
+
+
 class Commander:
     """COMMAND_LONG / COMMAND_INT handling and the flight mode / arming state.
 
@@ -537,6 +542,10 @@ class Commander:
     def _enter(self, mode: FlightMode, now_wall: float) -> int:
         """Enter ``mode`` (ACCEPTED if entered or already active; raises _Refused)."""
         if mode is self._mode:
+            return mavlink.MAV_RESULT_ACCEPTED
+        if mode in (FlightMode.LAND, FlightMode.RTL) and not self._armed and v_landed(self):
+            # PX4 accepts RTL / LAND on the ground (its land detector ends them at once), and
+            # MAVSDK's examples send RTL after a mission that has already landed: nothing to do
             return mavlink.MAV_RESULT_ACCEPTED
         if mode in (FlightMode.TAKEOFF, FlightMode.LAND, FlightMode.RTL):
             self._need_armed(mode.name)

@@ -259,7 +259,13 @@ def test_takeoff_command_int_relative_frame_only(rig):
 )
 def test_land_and_return(rig, command, call, mode):
     vehicle, _, _, cmd = rig
-    only_ack(cmd.handle(long(command), PEER, 0.0), command, DENIED)  # not armed
+    # disarmed on the ground: nothing to do, accepted as PX4 does (MAVSDK sends RTL after a
+    # mission that has already landed); the vehicle is not asked and the mode stays
+    only_ack(cmd.handle(long(command), PEER, 0.0), command, ACCEPTED)
+    assert vehicle.named(call) == [] and cmd.mode is FlightMode.HOLD
+    vehicle.landed = False  # disarmed in the air (falling): refused
+    only_ack(cmd.handle(long(command), PEER, 5.0), command, DENIED)
+    vehicle.landed = True
     arm(cmd)
     vehicle.landed = False
     only_ack(cmd.handle(long(command), PEER, 1.0), command, ACCEPTED)

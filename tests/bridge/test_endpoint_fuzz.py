@@ -66,7 +66,7 @@ CHECKED = frozenset(
 )
 #: Commands the commander knows (everything else is UNSUPPORTED).
 KNOWN_COMMANDS = frozenset({20, 21, 22, 176, 178, 224, 300, 400, 511, 512, 520})
-TEMP_REJECTED, DENIED, UNSUPPORTED = 1, 2, 3  # MAV_RESULT
+ACCEPTED, TEMP_REJECTED, DENIED, UNSUPPORTED = 0, 1, 2, 3  # MAV_RESULT
 NAN, INF = math.nan, math.inf
 
 
@@ -246,9 +246,10 @@ class Fuzzer:
         elif kind == 6:  # OFFBOARD: no valid setpoint ever streams here
             c, p[0], p[1], p[2] = 176, 1.0, 6.0, 0.0
             result = TEMP_REJECTED
-        elif kind == 7:  # takeoff / land / RTL while disarmed (or with an infinite altitude)
+        elif kind == 7:  # takeoff while disarmed (or with an infinite altitude): refused;
+            # land / RTL disarmed on the ground: nothing to do, accepted as PX4 does
             c = r.choice((22, 21, 20))
-            result = DENIED
+            result = DENIED if c == 22 else ACCEPTED
         elif kind == 8:  # change speed: NaN, a climb/descent type, a non-positive speed
             c = 178
             p[0], p[1] = r.choice(((NAN, 5.0), (1.0, NAN), (2.0, 5.0), (1.0, 0.0), (1.0, -7.0)))
