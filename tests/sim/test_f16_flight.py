@@ -99,6 +99,18 @@ def test_the_triangle_loiters_counter_clockwise_then_returns_home_and_orbits():
     assert s.max_alpha_deg <= 15.0 and s.min_height_agl_m >= 1000.0 * FT
 
 
+def test_in_still_air_the_air_data_follow_from_attitude_and_velocity(box):
+    _, result = box
+    for x in result.states[::100]:
+        speed, alpha, beta = S.still_air_data(
+            x[S.PHI], x[S.THETA], x[S.PSI], x[S.VN], x[S.VE], x[S.VD]
+        )
+        assert speed == pytest.approx(x[S.AIRSPEED], abs=1e-6)
+        assert alpha == pytest.approx(x[S.ALPHA], abs=1e-9)
+        assert beta == pytest.approx(x[S.BETA], abs=1e-9)
+    assert np.abs(result.states[:, S.BETA]).max() > 0.01  # beta was not zero: a real check
+
+
 def test_an_unreachable_mission_is_rejected_before_anything_flies():
     mission = load_mission(MISSIONS / "f16_edwards_box.plan")
     below = MissionItem(

@@ -102,6 +102,27 @@ COMMAND_MAX.setflags(write=False)
 THROTTLE_MIL = 0.5
 
 
+def still_air_data(phi, theta, psi, vn, ve, vd) -> tuple[float, float, float]:
+    """(airspeed, alpha, beta) from the attitude and the NED velocity, in still air.
+
+    The velocity rotated into the body (FRD, ZYX Euler angles) is (u, v, w); airspeed =
+    |(u, v, w)|, alpha = atan2(w, u), beta = asin(v / airspeed). With no wind this is the
+    simulator's air data (JSBSim's f16: to 1e-10 rad along a mission), so an autopilot that
+    only gets attitude and velocity (MAVLink's HIL_STATE_QUATERNION, ODOMETRY) can fill
+    AIRSPEED, ALPHA and BETA.
+    """
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    u = ct * cp * vn + ct * sp * ve - st * vd
+    v = (sf * st * cp - cf * sp) * vn + (sf * st * sp + cf * cp) * ve + sf * ct * vd
+    w = (cf * st * cp + sf * sp) * vn + (cf * st * sp - sf * cp) * ve + cf * ct * vd
+    speed = float(np.sqrt(u * u + v * v + w * w))
+    if speed <= 0.0:
+        return 0.0, 0.0, 0.0
+    return speed, float(np.arctan2(w, u)), float(np.arcsin(v / speed))
+
+
 def check_state(state, name: str = "state") -> np.ndarray:
     """Return ``state`` as a finite (N_STATE,) float array or raise InvalidInputError."""
     return finite_array(state, name, (N_STATE,))
