@@ -9,9 +9,11 @@ are those of :mod:`uautopilot.f16.state` (the autopilot's side).
 Start (``F16InitialCondition``): at home's latitude and longitude, ``height_m`` above home,
 ``airspeed_m_s`` true airspeed, ``heading_rad`` true heading, level (gamma 0). The gear is
 commanded up (``gear/gear-cmd-norm`` 0: with the gear down the trim thrust nearly doubles), the
-two internal tanks hold ``fuel_kg`` between them (JSBSim's default is 3000 lb = 1361 kg: about
-29 minutes at MIL or 50 at cruise, measured 1.2-1.7 lb/s at MIL and 0.55-0.97 lb/s in level
-flight at 500-700 ft/s and 2,000-20,000 ft), the engine is started (``propulsion/set-running``
+two internal tanks hold ``fuel_kg`` between them (default 4,000 lb = 1,814 kg; f16.xml's own
+is 3,000 lb. Measured: 1.8-3.2 lb/s at MIL in steady flight at 180 m/s, 6,000-600 m, so
+4,000 lb is 15 minutes at MIL near sea level with 29 % left; 0.55-0.97 lb/s in level flight
+at 500-700 ft/s and 2,000-20,000 ft, over an hour), the engine is started
+(``propulsion/set-running``
 -1, without which the trim succeeds with zero thrust) and JSBSim's full trim
 (``simulation/do_simple_trim`` 1) sets the throttle, elevator, aileron and rudder. The terrain is
 flat at home's altitude (``uautopilot.mission``'s convention) unless ``terrain_amsl_m`` is given;
@@ -86,7 +88,8 @@ FT = 0.3048  # m per ft
 LB = 0.45359237  # kg per lb (mass; JSBSim's weight in lbf has the same number)
 LBF = 4.4482216152605  # N per lbf
 KT = 1852.0 / 3600.0  # m/s per knot
-DEFAULT_FUEL_KG = 3000.0 * LB  # JSBSim's f16 default (1500 lb in each internal tank)
+DEFAULT_FUEL_KG = 4000.0 * LB  # 15 min at MIL near sea level and 29 % left (the docstring)
+JSBSIM_FUEL_KG = 3000.0 * LB  # f16.xml's own (1500 lb in each internal tank): F16_NOTES' trims
 INTERNAL_TANK_CAPACITY_KG = 2 * 3486.0 * LB  # tanks 0 and 1 of f16.xml
 DEFAULT_PHYSICS_HZ = 100.0
 SETTLE_STEPS = 2  # physics steps with the trim commands before time 0 (see the docstring)

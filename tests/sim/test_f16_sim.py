@@ -11,6 +11,7 @@ import pytest
 from sim.f16 import (
     DEFAULT_FUEL_KG,
     FT,
+    JSBSIM_FUEL_KG,
     LB,
     F16InitialCondition,
     F16Sim,
@@ -30,7 +31,10 @@ DT = 0.01
 
 def sea_level() -> F16InitialCondition:
     # at sea level the terrain must be below the aircraft, or it starts on the ground
-    return F16InitialCondition(SEA, height_m=0.0, airspeed_m_s=V502, terrain_amsl_m=-30.0)
+    # F16_NOTES trimmed with f16.xml's own 3,000 lb of fuel (20,630 lb)
+    return F16InitialCondition(
+        SEA, height_m=0.0, airspeed_m_s=V502, terrain_amsl_m=-30.0, fuel_kg=JSBSIM_FUEL_KG
+    )
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +56,9 @@ def test_trim_at_sea_level_502_fps_matches_the_notes(sea_sim):
 
 
 def test_trim_at_10000_ft_matches_the_notes():
-    t = trim(F16InitialCondition(SEA, height_m=10000.0 * FT, airspeed_m_s=V502))
+    t = trim(
+        F16InitialCondition(SEA, height_m=10000.0 * FT, airspeed_m_s=V502, fuel_kg=JSBSIM_FUEL_KG)
+    )
     assert math.degrees(t.alpha_rad) == pytest.approx(3.25, abs=0.02)
     assert t.elevator * 25.0 == pytest.approx(-1.28, abs=0.02)  # -1..1 is -25..25 deg here
     assert t.throttle == pytest.approx(0.229, abs=0.002)
@@ -73,7 +79,8 @@ def test_start_state_is_trimmed_level_flight_over_home_gear_up_engine_running():
     assert x[S.PSI] == pytest.approx(math.pi / 2, abs=1e-6)
     assert abs(x[S.PHI]) < 0.005 and abs(x[S.P]) < 1e-3  # the trim: 0.09 deg of bank
     assert x[S.NZ] == pytest.approx(1.0, abs=0.01)
-    assert x[S.FUEL] == pytest.approx(DEFAULT_FUEL_KG, abs=0.1)
+    assert x[S.FUEL] == pytest.approx(DEFAULT_FUEL_KG, abs=0.1)  # 4,000 lb
+    assert sim.trim_result.mass_kg == pytest.approx((20630.0 + 1000.0) * LB, rel=1e-6)
     assert sim.property("gear/gear-pos-norm") == 0.0
     assert x[S.THRUST] > 5000.0  # newtons: the engine runs
     assert sim.property("fcs/fbw-override") == 1.0
