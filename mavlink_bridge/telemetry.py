@@ -105,6 +105,15 @@ class BatteryModel:
         return round(100.0 * max(0.0, 1.0 - flight_time_s / self.endurance_s))
 
 
+def _finite_float64(value, n: int) -> bool:
+    return (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and value.shape == (n,)
+        and math.isfinite(sum(value.tolist()))
+    )
+
+
 @dataclass(frozen=True)
 class VehicleSnapshot:
     """What telemetry reports, filled by the runtime each step.
@@ -143,14 +152,20 @@ class VehicleSnapshot:
         t = self.sim_time_s
         if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0):
             raise InvalidInputError(f"VehicleSnapshot.sim_time_s = {t!r}; give a time >= 0 s")
-        object.__setattr__(self, "state", finite_array(self.state, "snapshot state", (12,)))
-        object.__setattr__(self, "u_v2", finite_array(self.u_v2, "snapshot u_v2", (4,)))
+        # built every step: finite float64 arrays and enum members are kept as they are
+        # without numpy calls (what finite_array and the enums would return for them)
+        if not _finite_float64(self.state, 12):
+            object.__setattr__(self, "state", finite_array(self.state, "snapshot state", (12,)))
+        if not _finite_float64(self.u_v2, 4):
+            object.__setattr__(self, "u_v2", finite_array(self.u_v2, "snapshot u_v2", (4,)))
         if not isinstance(self.home, HomePosition):
             raise InvalidInputError("VehicleSnapshot.home: give a uautopilot.mission.HomePosition")
         if not isinstance(self.mode, FlightMode):
             raise InvalidInputError("VehicleSnapshot.mode: give a modes.FlightMode")
-        object.__setattr__(self, "landed_state", LandedState(self.landed_state))
-        object.__setattr__(self, "mission_state", MissionState(self.mission_state))
+        if type(self.landed_state) is not LandedState:
+            object.__setattr__(self, "landed_state", LandedState(self.landed_state))
+        if type(self.mission_state) is not MissionState:
+            object.__setattr__(self, "mission_state", MissionState(self.mission_state))
         if not (math.isfinite(self.u_max_v2) and self.u_max_v2 > 0):
             raise InvalidInputError(f"VehicleSnapshot.u_max_v2 = {self.u_max_v2}; give > 0 V^2")
         if not math.isfinite(self.battery_voltage_v) or self.battery_voltage_v < 0:
