@@ -236,7 +236,10 @@ def _rotation(phi: float, theta: float, psi: float):
 
 def ned_to_body(vec_ned, phi: float, theta: float, psi: float) -> tuple[float, float, float]:
     """R^T v: a NED vector expressed in the body FRD frame."""
-    r = _rotation(phi, theta, psi)
+    return _to_body(_rotation(phi, theta, psi), vec_ned)
+
+
+def _to_body(r, vec_ned) -> tuple[float, float, float]:
     a, b, c = vec_ned
     return (
         r[0] * a + r[3] * b + r[6] * c,
@@ -259,7 +262,11 @@ def body_to_ned(vec_body, phi: float, theta: float, psi: float) -> tuple[float, 
 def specific_force_body(state, accel_ned, gravity_m_s2: float) -> tuple[float, float, float]:
     """What an accelerometer reads (m/s^2, body FRD): R^T (a - g e3), a the NED acceleration."""
     s = state
-    return ned_to_body((accel_ned[0], accel_ned[1], accel_ned[2] - gravity_m_s2), s[6], s[7], s[8])
+    return _specific_force(_rotation(s[6], s[7], s[8]), accel_ned, gravity_m_s2)
+
+
+def _specific_force(r, accel_ned, gravity_m_s2: float) -> tuple[float, float, float]:
+    return _to_body(r, (accel_ned[0], accel_ned[1], accel_ned[2] - gravity_m_s2))
 
 
 # --- atmosphere ------------------------------------------------------------------------------
@@ -387,14 +394,23 @@ def encode_hil_state_quaternion(
     """
     t = _time(time_usec)
     s = _state_list(state)
-    lat, lon, alt = local_to_geodetic(s[0], s[1], s[2], home)
-    fx, fy, fz = specific_force_body(s, accel_ned, gravity_m_s2)
+    geo = local_to_geodetic(s[0], s[1], s[2], home)
+    force = specific_force_body(s, accel_ned, gravity_m_s2)
+    return _hil_state_message(
+        t, s, euler_to_quaternion(s[6], s[7], s[8]), geo, force, _airspeed(s, airspeed_mps)
+    )
+
+
+def _hil_state_message(t, s, q, geo, force, tas: float, density: float | None = None):
+    lat, lon, alt = geo
+    fx, fy, fz = force
     mg = 1000.0 / STANDARD_GRAVITY
-    tas = _airspeed(s, airspeed_mps)
-    ias = tas * math.sqrt(isa_density(alt) / ISA_RHO0_KG_M3)
+    if density is None:
+        density = isa_density(alt)
+    ias = tas * math.sqrt(density / ISA_RHO0_KG_M3)
     return mavlink.MAVLink_hil_state_quaternion_message(
         t,
-        euler_to_quaternion(s[6], s[7], s[8]),
+        q,
         s[9],
         s[10],
         s[11],
@@ -410,6 +426,16 @@ def encode_hil_state_quaternion(
         _int16(fy * mg),
         _int16(fz * mg),
     )
+
+
+def _check_fields_updated(fields_updated) -> None:
+    if isinstance(fields_updated, bool) or not isinstance(fields_updated, int):
+        raise InvalidInputError(f"fields_updated = {fields_updated!r}: give an int bitmask")
+    if fields_updated & ~SENSOR_FIELDS_ALL:
+        raise InvalidInputError(
+            f"fields_updated = {fields_updated:#x} has bits outside the 13 HIL_SENSOR fields "
+            f"({SENSOR_FIELDS_ALL:#x}); HIL_SENSOR_UPDATED_RESET is not supported"
+        )
 
 
 def encode_hil_sensor(
@@ -429,19 +455,27 @@ def encode_hil_sensor(
     """
     t = _time(time_usec)
     s = _state_list(state)
-    if isinstance(fields_updated, bool) or not isinstance(fields_updated, int):
-        raise InvalidInputError(f"fields_updated = {fields_updated!r}: give an int bitmask")
-    if fields_updated & ~SENSOR_FIELDS_ALL:
-        raise InvalidInputError(
-            f"fields_updated = {fields_updated:#x} has bits outside the 13 HIL_SENSOR fields "
-            f"({SENSOR_FIELDS_ALL:#x}); HIL_SENSOR_UPDATED_RESET is not supported"
-        )
+    _check_fields_updated(fields_updated)
     alt = home.alt_amsl_m - s[2]
-    fx, fy, fz = specific_force_body(s, accel_ned, gravity_m_s2)
-    mx, my, mz = ned_to_body(EARTH_FIELD_NED_GAUSS, s[6], s[7], s[8])
+    r = _rotation(s[6], s[7], s[8])
     pressure = isa_pressure_pa(alt)
-    v = _airspeed(s, airspeed_mps)
-    q_dyn = 0.5 * isa_density(alt) * v * v
+    return _hil_sensor_message(
+        t,
+        s,
+        r,
+        alt,
+        _specific_force(r, accel_ned, gravity_m_s2),
+        pressure,
+        isa_density(alt),
+        _airspeed(s, airspeed_mps),
+        fields_updated,
+    )
+
+
+def _hil_sensor_message(t, s, r, alt, force, pressure, density, v, fields_updated):
+    fx, fy, fz = force
+    mx, my, mz = _to_body(r, EARTH_FIELD_NED_GAUSS)
+    q_dyn = 0.5 * density * v * v
     return mavlink.MAVLink_hil_sensor_message(
         t,
         fx,
@@ -466,7 +500,11 @@ def encode_hil_gps(time_usec: int, state, home: HomePosition):
     """HIL_GPS of ``state``: a perfect 3D fix (see the module docstring). Send at 10 Hz."""
     t = _time(time_usec)
     s = _state_list(state)
-    lat, lon, alt = local_to_geodetic(s[0], s[1], s[2], home)
+    return _hil_gps_message(t, s, local_to_geodetic(s[0], s[1], s[2], home))
+
+
+def _hil_gps_message(t, s, geo):
+    lat, lon, alt = geo
     vn, ve, vd = s[3], s[4], s[5]
     ground = math.hypot(vn, ve)
     if ground < 0.01:
@@ -492,6 +530,42 @@ def encode_hil_gps(time_usec: int, state, home: HomePosition):
     )
 
 
+def encode_state_messages(
+    time_usec: int,
+    state,
+    home: HomePosition,
+    accel_ned=(0.0, 0.0, 0.0),
+    *,
+    gravity_m_s2: float = STANDARD_GRAVITY,
+    airspeed_mps: float | None = None,
+    gps: bool = False,
+    fields_updated: int = SENSOR_FIELDS_ALL,
+) -> list:
+    """One simulator step's messages in send order: HIL_SENSOR, HIL_GPS (when ``gps``),
+    HIL_STATE_QUATERNION, ODOMETRY (it closes the step) -- field for field what
+    ``encode_hil_sensor``, ``encode_hil_gps``, ``encode_hil_state_quaternion`` and
+    ``encode_odometry`` give, with what they share (the checks, the attitude's rotation and
+    quaternion, the atmosphere, the geodetic position) computed once."""
+    t = _time(time_usec)
+    s = _state_list(state)
+    _check_fields_updated(fields_updated)
+    r = _rotation(s[6], s[7], s[8])
+    q = euler_to_quaternion(s[6], s[7], s[8])
+    odometry = _odometry_message(t, s, q)
+    force = _specific_force(r, accel_ned, gravity_m_s2)
+    geo = local_to_geodetic(s[0], s[1], s[2], home)
+    alt = geo[2]  # home.alt_amsl_m - s[2], as HIL_SENSOR computes it
+    pressure = isa_pressure_pa(alt)
+    density = pressure / (_ISA_R_AIR * isa_temperature_k(alt))  # isa_density(alt)
+    tas = _airspeed(s, airspeed_mps)
+    out = [_hil_sensor_message(t, s, r, alt, force, pressure, density, tas, fields_updated)]
+    if gps:
+        out.append(_hil_gps_message(t, s, geo))
+    out.append(_hil_state_message(t, s, q, geo, force, tas, density))
+    out.append(odometry)
+    return out
+
+
 def _odometry_fields(s: list[float]) -> tuple[float, ...]:
     """The 13 float fields x y z q0..q3 vx vy vz p q r of ODOMETRY, before float32 rounding."""
     w, qx, qy, qz = euler_to_quaternion(s[6], s[7], s[8])
@@ -507,8 +581,12 @@ def _to_float32(fields, what: str) -> tuple[float, ...]:
 
 def encode_odometry(time_usec: int, state):
     """ODOMETRY of ``state``: LOCAL_NED pose and NED velocity, body rates (module docstring)."""
-    t = _time(time_usec)
-    f = _odometry_fields(_state_list(state))
+    s = _state_list(state)
+    return _odometry_message(_time(time_usec), s, euler_to_quaternion(s[6], s[7], s[8]))
+
+
+def _odometry_message(t, s, q):
+    f = (s[0], s[1], s[2], *q, s[3], s[4], s[5], s[9], s[10], s[11])  # _odometry_fields(s)
     _to_float32(f, "ODOMETRY of state")  # fail here, not in the link's pack
     return mavlink.MAVLink_odometry_message(
         t,

@@ -152,25 +152,16 @@ class QuadrotorVehicle:
     def state_messages(self, time_usec, state, previous, dt, gps) -> list:
         if previous is None:
             accel = (0.0, 0.0, 0.0)
-        else:
-            accel = tuple(((state[3:6] - previous[3:6]) / dt).tolist())
+        else:  # float by float: the same IEEE operations as numpy's (v - v_prev) / dt
+            vx, vy, vz = state[3:6].tolist()
+            px, py, pz = previous[3:6].tolist()
+            accel = ((vx - px) / dt, (vy - py) / dt, (vz - pz) / dt)
         airspeed = None  # still air: the ground speed
         if self.plant.wind is not None:
             airspeed = float(math.dist(state[3:6], self.plant.wind_ned_mps[0]))
-        out = [
-            hil_codec.encode_hil_sensor(
-                time_usec, state, self.home, accel, gravity_m_s2=self._g, airspeed_mps=airspeed
-            )
-        ]
-        if gps:
-            out.append(hil_codec.encode_hil_gps(time_usec, state, self.home))
-        out.append(
-            hil_codec.encode_hil_state_quaternion(
-                time_usec, state, self.home, accel, gravity_m_s2=self._g, airspeed_mps=airspeed
-            )
+        return hil_codec.encode_state_messages(
+            time_usec, state, self.home, accel, gravity_m_s2=self._g, airspeed_mps=airspeed, gps=gps
         )
-        out.append(hil_codec.encode_odometry(time_usec, state))
-        return out
 
     def command_from(self, msg) -> np.ndarray:
         return hil_codec.decode_actuators(msg)

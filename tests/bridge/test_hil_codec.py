@@ -369,3 +369,31 @@ def test_every_message_round_trips_through_the_encoder():
                     assert (math.isnan(a) and math.isnan(b)) or b == float(np.float32(a)), name
                 else:
                     assert a == b, name
+
+
+def test_one_step_encoder_gives_the_single_encoders_messages_field_for_field():
+    """encode_state_messages (the simulator's per-step call) shares work between the four
+    messages; what it sends must be exactly what the four encoders give one by one."""
+    mav = mavlink.MAVLink(None, 1, 200)
+    rng = np.random.default_rng(12)
+    for k, x in enumerate(_random_states(40, seed=11)):
+        x[2] = -rng.uniform(0.0, 300.0)
+        accel = tuple(rng.normal(0.0, 3.0, 3).tolist())
+        airspeed = None if k % 3 else float(rng.uniform(0.0, 20.0))
+        gps = k % 2 == 0
+        kw = {"gravity_m_s2": 9.81, "airspeed_mps": airspeed}
+        t = 4000 * k
+        want = [hc.encode_hil_sensor(t, x, HOME, accel, **kw, fields_updated=0x1F)]
+        if gps:
+            want.append(hc.encode_hil_gps(t, x, HOME))
+        want.append(hc.encode_hil_state_quaternion(t, x, HOME, accel, **kw))
+        want.append(hc.encode_odometry(t, x))
+        got = hc.encode_state_messages(t, x, HOME, accel, **kw, gps=gps, fields_updated=0x1F)
+        assert [m.get_type() for m in got] == [m.get_type() for m in want]
+        assert [m.pack(mav) for m in got] == [m.pack(mav) for m in want]
+        for a, b in zip(got, want, strict=True):
+            assert repr(a.to_dict()) == repr(b.to_dict())  # unrounded fields too (NaN-safe)
+    with pytest.raises(InvalidInputError, match="fields_updated"):
+        hc.encode_state_messages(0, np.zeros(12), HOME, fields_updated=1 << 20)
+    with pytest.raises(InvalidInputError, match="NaN or Inf"):
+        hc.encode_state_messages(0, np.full(12, math.nan), HOME)
