@@ -58,7 +58,44 @@ def _print_summary(summary, as_json: bool) -> None:
     print(f"  motor command range    {summary.u_min_v2:.1f} .. {summary.u_max_v2:.1f} V^2")
 
 
+def _cmd_fly_f16(args: argparse.Namespace) -> int:
+    from mavlink_bridge.mission_files import load_mission
+    from sim.f16_flight import F16FlightConfig, fly_f16_mission
+    from uautopilot.errors import UAutopilotError
+
+    try:
+        mission = load_mission(args.mission)
+        config = F16FlightConfig(
+            height_m=args.height_m, airspeed_m_s=args.airspeed, timeout_s=args.timeout
+        )
+        result = fly_f16_mission(mission, config)
+    except UAutopilotError as exc:
+        print(f"uautopilot fly: {exc}", file=sys.stderr)
+        return 2
+    s = result.summary
+    if args.json:
+        print(json.dumps(s.as_dict()))
+    else:
+        print(f"mission {'completed' if s.completed else 'NOT completed'}: {s.reason}")
+        print(
+            f"  waypoints reached      {s.waypoints_reached} / {s.waypoints_total} "
+            f"(worst {s.max_waypoint_distance_m:.0f} m from one)"
+        )
+        print(f"  altitude error         {s.max_waypoint_altitude_error_m:.1f} m at waypoints")
+        print(f"  cruise airspeed error  {s.max_cruise_airspeed_error_pct:.2f} %")
+        print(f"  max alpha / bank       {s.max_alpha_deg:.1f} / {s.max_bank_deg:.1f} deg")
+        print(f"  load factor            {s.min_nz_g:.2f} .. {s.max_nz_g:.2f} g")
+        print(f"  lowest height AGL      {s.min_height_agl_m:.0f} m")
+        print(f"  fuel                   {s.fuel_start_kg:.0f} -> {s.fuel_end_kg:.0f} kg")
+        print(
+            f"  flight time            {s.sim_time_s:.0f} s ({s.real_time_factor:.0f}x real time)"
+        )
+    return 0 if s.completed else 1
+
+
 def _cmd_fly(args: argparse.Namespace) -> int:
+    if args.vehicle == "f16":
+        return _cmd_fly_f16(args)
     from mavlink_bridge.mission_files import load_mission
     from sim.flight import FlightConfig, fly_mission
     from sim.quadrotor import WindModel
@@ -176,6 +213,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fly.add_argument("mission", help="mission file: QGC .plan or QGC WPL 110 .waypoints/.txt")
     fly.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    fly.add_argument(
+        "--vehicle",
+        choices=("quadrotor", "f16"),
+        default="quadrotor",
+        help="the Python quadrotor (default) or JSBSim's F-16",
+    )
+    fly.add_argument(
+        "--height-m",
+        type=_positive,
+        default=3048.0,
+        help="F-16: start height above home, m (3048 = 10,000 ft)",
+    )
+    fly.add_argument(
+        "--airspeed",
+        type=_positive,
+        default=None,
+        help="F-16: start airspeed, m/s (default: the cruise speed)",
+    )
     fly.add_argument("--control-hz", type=_positive, default=250.0, help="control rate (250)")
     fly.add_argument("--physics-hz", type=_positive, default=1000.0, help="physics rate (1000)")
     fly.add_argument(
