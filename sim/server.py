@@ -24,7 +24,10 @@ autopilot uses 1/1 (MAV_COMP_ID_AUTOPILOT1) on this link.
 
 A vehicle is served through the small ``SimVehicle`` interface (plant step, landed, the
 messages of a state, the command of an actuator message), so the F-16 can be served the same way
-with its own codec; ``QuadrotorVehicle`` serves ``sim.quadrotor.QuadrotorSim``.
+with its own codec; ``QuadrotorVehicle`` serves ``sim.quadrotor.QuadrotorSim`` and
+``F16Vehicle`` serves JSBSim's F-16 (``sim.f16.F16Sim``, airborne and trimmed at time 0; its
+engine and fuel go out as NAMED_VALUE_FLOAT, its surfaces and throttle come back in
+HIL_ACTUATOR_CONTROLS: ``hil_codec``'s F-16 sections).
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ import numpy as np
 
 from mavlink_bridge import hil_codec
 from mavlink_bridge.link import Link, LinkClosed, LinkError, mavlink
+from sim.f16 import F16InitialCondition, F16Sim
 from sim.quadrotor import QuadrotorSim
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission import HomePosition
@@ -165,6 +169,51 @@ class QuadrotorVehicle:
 
     def command_from(self, msg) -> np.ndarray:
         return hil_codec.decode_actuators(msg)
+
+
+class F16Vehicle:
+    """JSBSim's F-16 (``sim.f16.F16Sim``) with the HIL codec's F-16 messages.
+
+    plant: an F16Sim (its initial condition's home is the NED origin for lat/lon/alt). The
+    accelerometer reads the specific force of the average acceleration over the last step
+    (finite difference of the NED velocity; zero at time 0), the airspeeds are JSBSim's true
+    airspeed. The plant's physics rate must divide the server's control period.
+    """
+
+    n_command = 4
+
+    def __init__(self, plant: F16Sim) -> None:
+        if not isinstance(plant, F16Sim):
+            raise InvalidInputError(f"plant: {type(plant).__name__} given, an F16Sim expected")
+        self.plant = plant
+        self.home = plant.initial.home
+
+    @classmethod
+    def trimmed(cls, initial: F16InitialCondition, physics_hz: float = 100.0) -> F16Vehicle:
+        """An F-16 trimmed at ``initial`` (TrimError if it cannot be)."""
+        return cls(F16Sim(initial, physics_hz=physics_hz))
+
+    def initial_state(self) -> np.ndarray:
+        return self.plant.initial_state()
+
+    def step(self, state, command, dt: float) -> np.ndarray:
+        return self.plant.step(state, command, dt)
+
+    @property
+    def landed(self) -> bool:
+        return self.plant.landed
+
+    def state_messages(self, time_usec, state, previous, dt, gps) -> list:
+        if previous is None:
+            accel = (0.0, 0.0, 0.0)
+        else:
+            vx, vy, vz = state[3:6].tolist()
+            px, py, pz = previous[3:6].tolist()
+            accel = ((vx - px) / dt, (vy - py) / dt, (vz - pz) / dt)
+        return hil_codec.encode_f16_state_messages(time_usec, state, self.home, accel, gps=gps)
+
+    def command_from(self, msg) -> np.ndarray:
+        return hil_codec.decode_f16_actuators(msg)
 
 
 @dataclass(frozen=True)
@@ -454,7 +503,7 @@ def _home(text: str) -> HomePosition:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="uautopilot sim",
-        description="Lockstep quadrotor simulator: listens on TCP for the autopilot "
+        description="Lockstep simulator (quadrotor or F-16): listens on TCP for the autopilot "
         "(`uautopilot run`), sends HIL_SENSOR / HIL_GPS / HIL_STATE_QUATERNION / ODOMETRY each "
         "step and waits for HIL_ACTUATOR_CONTROLS.",
     )
@@ -481,8 +530,31 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="seconds to wait for the autopilot to connect (default: forever)",
     )
-    p.add_argument("--rate-hz", type=float, default=250.0, help="control rate (250 Hz)")
-    p.add_argument("--physics-hz", type=float, default=1000.0, help="physics rate (1000 Hz)")
+    p.add_argument(
+        "--vehicle",
+        choices=("quadrotor", "f16"),
+        default="quadrotor",
+        help="the thesis quadrotor on the ground at home (default) or JSBSim's F-16 trimmed in "
+        "level flight over home",
+    )
+    p.add_argument(
+        "--rate-hz", type=float, default=None, help="control rate (quadrotor 250 Hz, F-16 100 Hz)"
+    )
+    p.add_argument(
+        "--physics-hz",
+        type=float,
+        default=None,
+        help="physics rate (quadrotor 1000 Hz, F-16 100 Hz)",
+    )
+    p.add_argument(
+        "--height", type=float, default=3048.0, help="F-16: start height above home, m (3048)"
+    )
+    p.add_argument(
+        "--airspeed", type=float, default=180.0, help="F-16: start true airspeed, m/s (180)"
+    )
+    p.add_argument(
+        "--heading-deg", type=float, default=0.0, help="F-16: start true heading, deg (0)"
+    )
     p.add_argument(
         "--home",
         type=_home,
@@ -511,19 +583,32 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _interrupt)  # stop cleanly (and write --record)
+    f16 = args.vehicle == "f16"
+    rate_hz = args.rate_hz if args.rate_hz is not None else (100.0 if f16 else 250.0)
+    physics_hz = args.physics_hz if args.physics_hz is not None else (100.0 if f16 else 1000.0)
     try:
-        ratio = args.physics_hz / args.rate_hz
+        ratio = physics_hz / rate_hz
         if not (math.isfinite(ratio) and ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):
             raise InvalidInputError(
-                f"--physics-hz {args.physics_hz} must be a whole multiple of --rate-hz "
-                f"{args.rate_hz}"
+                f"--physics-hz {physics_hz} must be a whole multiple of --rate-hz {rate_hz}"
             )
-        plant = QuadrotorSim(THESIS_QUADROTOR, substeps=round(ratio), ground_z_m=0.0)
+        vehicle: SimVehicle
+        if f16:
+            initial = F16InitialCondition(
+                args.home,
+                height_m=args.height,
+                airspeed_m_s=args.airspeed,
+                heading_rad=math.radians(args.heading_deg),
+            )
+            vehicle = F16Vehicle(F16Sim(initial, physics_hz=physics_hz))
+        else:
+            plant = QuadrotorSim(THESIS_QUADROTOR, substeps=round(ratio), ground_z_m=0.0)
+            vehicle = QuadrotorVehicle(plant, home=args.home)
         server = SimulatorServer(
-            QuadrotorVehicle(plant, home=args.home),
+            vehicle,
             host=args.host,
             port=args.port,
-            dt=1.0 / args.rate_hz,
+            dt=1.0 / rate_hz,
             speed_factor=args.speed_factor,
             timeout_s=args.timeout,
             duration_s=args.duration,
