@@ -402,20 +402,26 @@ class FrameParser:
         self._buf = bytearray()
         self._in_junk = False
 
-    def parse_datagram(self, data: bytes) -> list[tuple[mavlink.MAVLink_message, bytes]]:
-        """All good frames of one datagram; a frame cut short at its end counts as malformed."""
+    def parse_datagram(
+        self, data: bytes, decode: bool = True
+    ) -> list[tuple[mavlink.MAVLink_message, bytes]]:
+        """All good frames of one datagram; a frame cut short at its end counts as malformed.
+        ``decode`` False: the frames are CRC-checked but not decoded ((None, raw) pairs)."""
         out: list[tuple[mavlink.MAVLink_message, bytes]] = []
         self._in_junk = False
-        self._scan(data, len(data), True, out)
+        self._scan(data, len(data), True, out, decode)
         self._in_junk = False
         return out
 
-    def feed(self, chunk: bytes) -> list[tuple[mavlink.MAVLink_message, bytes]]:
-        """All good frames completed by ``chunk`` of a byte stream."""
+    def feed(
+        self, chunk: bytes, decode: bool = True
+    ) -> list[tuple[mavlink.MAVLink_message, bytes]]:
+        """All good frames completed by ``chunk`` of a byte stream (``decode``: as
+        ``parse_datagram``)."""
         out: list[tuple[mavlink.MAVLink_message, bytes]] = []
         buf = self._buf
         buf += chunk
-        consumed = self._scan(buf, len(buf), False, out)
+        consumed = self._scan(buf, len(buf), False, out, decode)
         del buf[:consumed]
         kept = len(buf)
         if kept > self.stats.rx_buffer_peak:
@@ -465,7 +471,7 @@ class FrameParser:
             self.stats.malformed += 1
             self._in_junk = True
 
-    def _scan(self, buf, end: int, final: bool, out: list) -> int:
+    def _scan(self, buf, end: int, final: bool, out: list, decode: bool = True) -> int:
         """Parse ``buf[:end]``; return how many bytes are consumed (the rest waits for more)."""
         stats = self.stats
         pos = 0
@@ -481,13 +487,16 @@ class FrameParser:
             if result == GOOD:
                 frame = buf[pos : pos + total]
                 raw = frame if type(frame) is bytes else bytes(frame)
-                try:
-                    msg = _decode_checked(raw)
-                except (struct.error, ValueError, TypeError, IndexError, UnicodeError):
-                    # CRC is right, so it is a real frame we cannot decode: drop it whole
-                    stats.malformed += 1
+                if not decode:
+                    out.append((None, raw))
                 else:
-                    out.append((msg, raw))
+                    try:
+                        msg = _decode_checked(raw)
+                    except (struct.error, ValueError, TypeError, IndexError, UnicodeError):
+                        # CRC is right, so it is a real frame we cannot decode: drop it whole
+                        stats.malformed += 1
+                    else:
+                        out.append((msg, raw))
                 self._in_junk = False
                 pos += total
                 continue
@@ -921,10 +930,22 @@ class Link:
         if self._closed:
             raise LinkError(f"link to {self.name} is closed; open a new one")
         if self.kind == "udpin" or self.kind == "udpout":
-            return self._recv_udp(timeout_s)
-        return self._recv_tcp(timeout_s)
+            return self._recv_udp(timeout_s, True)
+        return self._recv_tcp(timeout_s, True)
 
-    def _recv_udp(self, timeout_s: float) -> list[Received]:
+    def recv_frames(self, timeout_s: float) -> list[bytes]:
+        """``recv``, but the frames come back CRC-checked (known message id, right CRC) and
+        not decoded: decode the ones needed with ``decode_frame``. For a receiver that uses
+        only some of what arrives, such as the simulator link (the state message of each step;
+        the sensor messages only on demand). Stats, loss model and tlog as ``recv``."""
+        timeout_s = _check_timeout(timeout_s, "recv_frames")
+        if self._closed:
+            raise LinkError(f"link to {self.name} is closed; open a new one")
+        if self.kind == "udpin" or self.kind == "udpout":
+            return self._recv_udp(timeout_s, False)
+        return self._recv_tcp(timeout_s, False)
+
+    def _recv_udp(self, timeout_s: float, decode: bool) -> list:
         if not self._poll_in.poll(_poll_ms(timeout_s)):
             return []
         out: list[Received] = []
@@ -942,7 +963,7 @@ class Link:
             except ConnectionRefusedError:  # ICMP for an earlier send: nothing to read
                 continue
             stats.bytes_in += len(data)
-            frames = parse(data)
+            frames = parse(data, decode)
             if not frames:
                 continue
             peer = (addr[0], addr[1])
@@ -955,7 +976,7 @@ class Link:
                 stats.frames_in += 1
                 if tlog is not None:
                     tlog.write(raw)
-                out.append(Received(msg, peer, raw))
+                out.append(Received(msg, peer, raw) if decode else raw)
         return out
 
     def _remember(self, peer: tuple[str, int]) -> None:
@@ -967,7 +988,7 @@ class Link:
         if len(peers) > MAX_UDP_PEERS:
             peers.popitem(last=False)
 
-    def _recv_tcp(self, timeout_s: float) -> list[Received]:
+    def _recv_tcp(self, timeout_s: float, decode: bool) -> list:
         if self._sock is None:
             if self._peer_closed_message is not None:
                 raise LinkClosed(self._peer_closed_message)
@@ -999,14 +1020,14 @@ class Link:
                 raise LinkClosed(self._peer_closed_message)
             read += len(chunk)
             stats.bytes_in += len(chunk)
-            for msg, raw in feed(chunk):
+            for msg, raw in feed(chunk, decode):
                 if loss is not None and loss.drop():
                     stats.dropped_by_loss += 1
                     continue
                 stats.frames_in += 1
                 if tlog is not None:
                     tlog.write(raw)
-                out.append(Received(msg, peer, raw))
+                out.append(Received(msg, peer, raw) if decode else raw)
             if len(chunk) < _STREAM_CHUNK:
                 break  # drained (most likely): spare the recv that would say so
         return out

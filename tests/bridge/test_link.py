@@ -418,6 +418,31 @@ def test_send_many_sends_in_order_in_one_write_or_not_at_all():
             client.close()
 
 
+def test_recv_frames_returns_the_checked_frames_undecoded(udpin, raw_udp):
+    with Link.open(f"tcpin:{LOCAL}:0", system_id=1, component_id=1) as server:
+        client = Link.open(f"tcp:{LOCAL}:{server.local_address[1]}", system_id=9, component_id=1)
+        try:
+            assert server.accept(1.0)
+            bad = bytearray(packed(heartbeat(7)))
+            bad[-1] ^= 0xFF
+            client._send_stream(packed(heartbeat(1)) + bytes(bad) + packed(heartbeat(2), seq=1))
+            got: list[bytes] = []
+            deadline = time.monotonic() + 2.0
+            while len(got) < 2 and time.monotonic() < deadline:
+                got += server.recv_frames(0.1)
+            assert got == [packed(heartbeat(1)), packed(heartbeat(2), seq=1)]
+            assert [decode_frame(raw).custom_mode for raw in got] == [1, 2]
+            assert server.stats.frames_in == 2 and server.stats.bad_crc == 1
+        finally:
+            client.close()
+    raw_udp.sendto(packed(heartbeat(3)) + b"\x00junk", udpin.local_address)
+    deadline = time.monotonic() + 2.0
+    frames: list[bytes] = []
+    while not frames and time.monotonic() < deadline:
+        frames = udpin.recv_frames(0.1)
+    assert frames == [packed(heartbeat(3))] and udpin.stats.malformed == 1
+
+
 def test_a_megabyte_of_tcp_garbage_keeps_the_buffer_bounded_and_a_later_frame_decodes():
     garbage = random.Random(7).randbytes(1 << 20)
     frame = packed(heartbeat(99))
