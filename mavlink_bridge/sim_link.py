@@ -12,8 +12,10 @@ precise source, ``hil_codec.measure`` reproduces it in process), or HIL_STATE_QU
 (``source="hil_state"`` with a ``home``: for simulators that send no ODOMETRY; position
 quantised to ~1 cm). A step is complete when its state message arrives (our server sends it
 last in the step); the HIL_SENSOR / HIL_GPS / HIL_STATE_QUATERNION with the same time_usec that
-came before it are handed over with it. State messages that do not advance time_usec
-(duplicates, stale repeats) are ignored.
+came before it are handed over with it, as CRC-checked frames decoded only when read (the
+stamps come from the frames' first payload bytes: only the state message of each step is
+decoded, ~10 us a step saved). State messages that do not advance time_usec (duplicates,
+stale repeats) are ignored.
 
 A simulator that sends no new state for ``timeout_s`` (wall time), or closes the connection,
 raises ``SimulatorLinkError`` naming it. The link uses system id 1 / component id 1
@@ -22,15 +24,17 @@ raises ``SimulatorLinkError`` naming it. The link uses system id 1 / component i
 
 from __future__ import annotations
 
+import functools
 import math
+import struct
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from mavlink_bridge import hil_codec
-from mavlink_bridge.link import Link, LinkClosed, LinkError, mavlink
+from mavlink_bridge.link import Link, LinkClosed, LinkError, decode_frame, mavlink
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission import HomePosition
 
@@ -38,6 +42,28 @@ DEFAULT_URL = "tcp:127.0.0.1:4560"
 AUTOPILOT_SYSTEM_ID = 1
 AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1  # 1
 _CONNECT_RETRY_S = 0.1
+#: the messages of a step: message id -> name. Each starts with time_usec (uint64, first on the
+#: wire), so a frame's stamp is read from its payload before (or without) decoding it.
+_STEP_IDS = {
+    mavlink.MAVLINK_MSG_ID_ODOMETRY: "ODOMETRY",
+    mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: "HIL_STATE_QUATERNION",
+    mavlink.MAVLINK_MSG_ID_HIL_SENSOR: "HIL_SENSOR",
+    mavlink.MAVLINK_MSG_ID_HIL_GPS: "HIL_GPS",
+}
+_U64 = struct.Struct("<Q")
+
+
+def _peek(raw: bytes) -> tuple[int, int]:
+    """(message id, time_usec) of a checked frame of one of the step messages."""
+    if raw[0] == 0xFD:  # MAVLink 2: 10-byte header, trailing zeros of the payload stripped
+        msgid = raw[7] | (raw[8] << 8) | (raw[9] << 16)
+        head = raw[10 : 10 + min(raw[1], 8)]
+    else:  # MAVLink 1: 6-byte header, one-byte id
+        msgid = raw[5]
+        head = raw[6 : 6 + min(raw[1], 8)]
+    if msgid not in _STEP_IDS:
+        return msgid, -1
+    return msgid, _U64.unpack(head.ljust(8, b"\x00"))[0]
 
 
 class SimulatorLinkError(ConnectionError):
@@ -57,18 +83,34 @@ class SimulatorStep:
 
     time_usec: simulation time of the state (the stamp to answer with); state: (12,) NED / FRD
     (``hil_codec`` layout); hil_state, sensor, gps: that step's HIL_STATE_QUATERNION,
-    HIL_SENSOR and HIL_GPS messages (None if not sent this step; HIL_GPS comes at 10 Hz).
+    HIL_SENSOR and HIL_GPS messages (None if not sent this step; HIL_GPS comes at 10 Hz),
+    decoded when first read (the autopilot flies on the state alone).
+    frames: the frames of that step's other messages by message id (CRC-checked).
     """
 
     time_usec: int
     state: np.ndarray
-    hil_state: object | None
-    sensor: object | None
-    gps: object | None
+    frames: dict[int, bytes] = field(default_factory=dict, repr=False)
 
     @property
     def time_s(self) -> float:
         return self.time_usec * 1e-6
+
+    def _message(self, msgid: int):
+        raw = self.frames.get(msgid)
+        return decode_frame(raw) if raw is not None else None
+
+    @functools.cached_property
+    def hil_state(self):
+        return self._message(mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
+
+    @functools.cached_property
+    def sensor(self):
+        return self._message(mavlink.MAVLINK_MSG_ID_HIL_SENSOR)
+
+    @functools.cached_property
+    def gps(self):
+        return self._message(mavlink.MAVLINK_MSG_ID_HIL_GPS)
 
 
 class SimulatorLink:
@@ -115,10 +157,15 @@ class SimulatorLink:
         self.home = home
         self._tlog = tlog
         self._state_type = "ODOMETRY" if source == "odometry" else "HIL_STATE_QUATERNION"
+        self._state_id = (
+            mavlink.MAVLINK_MSG_ID_ODOMETRY
+            if source == "odometry"
+            else mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+        )
         self._link: Link | None = None
         self._pending: deque = deque()
         self._last_time: int | None = None
-        self._step_msgs: dict[str, object] = {}
+        self._step_frames: dict[int, tuple[int, bytes]] = {}  # id -> (time_usec, frame)
         self.ignored_duplicates = 0
         hostport = url.removeprefix("tcp:").removeprefix("//")
         self.name = f"simulator at {hostport}"
@@ -179,7 +226,7 @@ class SimulatorLink:
         pending = self._pending
         while True:
             while pending:
-                step = self._take(pending.popleft().msg)
+                step = self._take(pending.popleft())
                 if step is not None:
                     return step
             remaining = deadline - time.monotonic()
@@ -190,7 +237,7 @@ class SimulatorLink:
                     "timeout",
                 )
             try:
-                pending.extend(link.recv(remaining))
+                pending.extend(link.recv_frames(remaining))
             except LinkClosed as exc:
                 raise SimulatorLinkError(
                     f"{self.name} closed the connection{self._since()}", "closed"
@@ -201,20 +248,20 @@ class SimulatorLink:
             return " (no state received yet)"
         return f" (last state at sim time {self._last_time * 1e-6:.3f} s)"
 
-    def _take(self, msg) -> SimulatorStep | None:
-        kind = msg.get_type()
-        if kind not in ("ODOMETRY", "HIL_STATE_QUATERNION", "HIL_SENSOR", "HIL_GPS"):
-            return None
-        t = msg.time_usec
+    def _take(self, raw: bytes) -> SimulatorStep | None:
+        msgid, t = _peek(raw)
+        if t < 0:
+            return None  # not a step message
         last = self._last_time
         if last is not None and t <= last:
             self.ignored_duplicates += 1
             return None
-        if kind != self._state_type:
-            self._step_msgs[kind] = msg
+        if msgid != self._state_id:
+            self._step_frames[msgid] = (t, raw)  # decoded only if the step's reader asks
             return None
         try:
-            if kind == "ODOMETRY":
+            msg = decode_frame(raw)
+            if msgid == mavlink.MAVLINK_MSG_ID_ODOMETRY:
                 state = hil_codec.decode_state(msg)
             else:
                 state = hil_codec.decode_state_from_hil_state(msg, self.home)
@@ -222,18 +269,12 @@ class SimulatorLink:
             raise SimulatorLinkError(
                 f"{self.name} sent an unusable state at time_usec {t}: {exc}", "bad_state"
             ) from exc
-        if kind == "HIL_STATE_QUATERNION":
-            self._step_msgs[kind] = msg
-        same = {k: m for k, m in self._step_msgs.items() if m.time_usec == t}
-        self._step_msgs = {}
+        frames = {k: r for k, (tk, r) in self._step_frames.items() if tk == t}
+        if msgid == mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION:
+            frames[msgid] = raw
+        self._step_frames = {}
         self._last_time = t
-        return SimulatorStep(
-            time_usec=t,
-            state=state,
-            hil_state=same.get("HIL_STATE_QUATERNION"),
-            sensor=same.get("HIL_SENSOR"),
-            gps=same.get("HIL_GPS"),
-        )
+        return SimulatorStep(time_usec=t, state=state, frames=frames)
 
     def send_actuators(self, u_v2, time_usec: int, armed: bool) -> None:
         """Send HIL_ACTUATOR_CONTROLS (lockstep) answering the state stamped ``time_usec``."""

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from mavlink_bridge import hil_codec
-from mavlink_bridge.link import Link, mavlink
-from mavlink_bridge.sim_link import SimulatorLink, SimulatorLinkError
+from mavlink_bridge.link import Link, decode_frame, mavlink
+from mavlink_bridge.sim_link import _STEP_IDS, SimulatorLink, SimulatorLinkError, _peek
 from sim import server as sim_server
 from sim.quadrotor import QuadrotorSim
 from sim.server import AutopilotLinkError, QuadrotorVehicle, SimulatorServer
@@ -199,6 +199,31 @@ def test_stopped_simulator_is_named_by_the_link():
     assert info.value.reason == "closed"
     assert f"simulator at 127.0.0.1:{port} closed the connection" in str(info.value)
     assert "last state at sim time 0.004 s" in str(info.value)
+
+
+def test_step_stamps_are_read_from_the_frames_as_decoding_would():
+    """The simulator link reads time_usec from a frame's payload and decodes the step's other
+    messages only on demand: the stamp must be the decoded one, also when MAVLink 2 stripped
+    the payload's trailing zeros (down to one byte) and for MAVLink 1 frames."""
+    home = sim_server.DEFAULT_HOME
+    rng = np.random.default_rng(3)
+    for t in (0, 1, 255, 4000, 2**32 + 5, 2**63 + 17):
+        x = rng.normal(0.0, 5.0, 12)
+        msgs = hil_codec.encode_state_messages(t, x, home, gps=True)
+        msgs.append(mavlink.MAVLink_hil_sensor_message(t, *([0.0] * 13), 0, 0))  # zeros
+        for msg in msgs:
+            for v1 in (False, True):
+                mav = mavlink.MAVLink(None, 1, 200)
+                if v1 and msg.get_msgId() > 255:
+                    continue
+                raw = msg.pack(mav, force_mavlink1=v1)
+                assert _peek(raw) == (msg.get_msgId(), decode_frame(raw).time_usec)
+    assert sorted(_STEP_IDS) == [107, 113, 115, 331]
+    for msgid in _STEP_IDS:  # time_usec first on the wire: what _peek relies on
+        cls = mavlink.mavlink_map[msgid]
+        assert cls.ordered_fieldnames[0] == "time_usec" and cls.unpacker.format[:2] == "<Q"
+    heartbeat = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mavlink.MAVLink(None))
+    assert _peek(heartbeat)[1] == -1  # not a step message
 
 
 def test_duplicate_and_stale_states_are_ignored():
