@@ -19,7 +19,9 @@ the same ACK again (the ACK was lost). MISSION_COUNT 0 is a clear.
 Double buffer: the uploaded mission replaces the active one only when the last item has been
 validated and the MISSION_ACK ACCEPTED is sent. An upload that times out, is cancelled by the
 ground station (MISSION_ACK from the uploader) or fails validation leaves the previous mission
-active, and a STATUSTEXT says so.
+active, and a STATUSTEXT says so. ``validator`` (the runtime's vehicle check, e.g. the F-16's
+``check_f16_mission``: reach, fuel, altitudes) runs on the complete mission before it is
+accepted; its MissionError is the MISSION_ACK's result and the STATUSTEXT's reason.
 
 Download: MISSION_REQUEST_LIST -> MISSION_COUNT; every MISSION_REQUEST_INT (and legacy
 MISSION_REQUEST) is answered with MISSION_ITEM_INT, statelessly, so a lost message only costs
@@ -55,6 +57,7 @@ handled; every reply carries the requester's system and component ids as its tar
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 
 from mavlink_bridge.link import mavlink
@@ -78,7 +81,6 @@ _UINT16_MAX = 65535
 
 MISSION_TYPE = mavlink.MAV_MISSION_TYPE_MISSION
 _EMPTY_TYPES = frozenset({mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY})
-
 
 
 def addressed_to(msg, system_id: int, component_id: int) -> bool:
@@ -285,6 +287,7 @@ class MissionProtocol:
         request_timeout_s: float = 0.3,
         max_requests_per_item: int = 5,
         max_items: int = 500,
+        validator: Callable[[Mission], None] | None = None,
     ):
         if not (isinstance(request_timeout_s, int | float) and request_timeout_s > 0):
             raise InvalidInputError(
@@ -304,6 +307,7 @@ class MissionProtocol:
         self.max_requests_per_item = max_requests_per_item
         self.max_items = max_items
         self._home = home
+        self.validator = validator
         self._wire: tuple[WireItem, ...] = ()
         self._items: tuple[MissionItem, ...] = ()
         self._has_home_item = False
@@ -575,9 +579,14 @@ class MissionProtocol:
         last = up.count - 1
         if self._home is not None and items:
             try:
-                Mission(home=self._home, items=items)
+                mission = Mission(home=self._home, items=items)
             except MissionError as exc:
                 return self._fail(up, last, exc)
+            if self.validator is not None:
+                try:
+                    self.validator(mission)
+                except MissionError as exc:  # the vehicle cannot fly it: the item and reason
+                    return self._fail(up, last, exc, whole=True)
         self._upload = None
         self._install(tuple(up.wire), items, up.has_home_item)
         self._final_ack = _FinalAck(up.sender, last, MavMissionResult.ACCEPTED)
@@ -587,15 +596,17 @@ class MissionProtocol:
             *statustext(mavlink.MAV_SEVERITY_INFO, f"Mission accepted: {len(items)} items{note}"),
         ]
 
-    def _fail(self, up: _Upload, seq: int, exc: MissionError) -> list:
+    def _fail(self, up: _Upload, seq: int, exc: MissionError, whole: bool = False) -> list:
         self._upload = None
         result = exc.mav_mission_result
         self._final_ack = _FinalAck(up.sender, seq, result)
-        detail = exc.detail if exc.seq is not None else str(exc)
-        return [
-            self._ack(up.sender, result),
-            *self._warn(f"Mission rejected ({self._kept()}): wire item {seq}: {detail}"),
-        ]
+        if whole:  # the vehicle's check of the whole mission (its text names the item)
+            text = f"Mission rejected ({self._kept()}): {exc}"
+        else:
+            detail = exc.detail if exc.seq is not None else str(exc)
+            text = f"Mission rejected ({self._kept()}): wire item {seq}: {detail}"
+        # the reason first: a ground station that stops at the ACK has already read it
+        return [*self._warn(text), self._ack(up.sender, result)]
 
     def _on_request_list(self, msg, sender) -> list:
         mission_type = msg.mission_type

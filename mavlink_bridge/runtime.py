@@ -11,6 +11,13 @@ Each step of the lockstep simulator (``sim.server``):
 4. controller: the U-state-space cascade and its torque-priority allocation -> four V^2;
 5. safety gate: motors off unless armed and a setpoint is being flown;
 6. send HIL_ACTUATOR_CONTROLS for this step, then report what happened.
+
+Steps 1 and 3-6 are the vehicle's: a flight stack (``RuntimeConfig.vehicle``) turns the
+simulator's step into the vehicle's state, and ``step(state, dt, offboard) -> (command,
+guidance output)`` runs its guidance, controller and gate. ``QuadrotorStack`` (here) is the
+quadrotor's guidance and U-state-space cascade; ``mavlink_bridge.f16_stack.F16Stack`` is the
+F-16's navigator and autopilot (HEARTBEAT MAV_TYPE_FIXED_WING, missions checked at upload
+with ``check_f16_mission``). The stack's ``guidance`` is the commander's ``Vehicle``.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ import numpy as np
 
 from mavlink_bridge.commander import Commander
 from mavlink_bridge.endpoint import DEFAULT_GCS_URLS, GroundStationEndpoint
+from mavlink_bridge.f16_stack import F16Stack
 from mavlink_bridge.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
 from mavlink_bridge.link import LinkError, LossModel, mavlink
 from mavlink_bridge.mission_protocol import MissionProtocol
@@ -82,6 +90,80 @@ class RuntimeConfig:
     #: test option: drop this fraction of the ground-station frames each way (seeded)
     gcs_loss: float = 0.0
     gcs_loss_seed: int = 0
+    #: "quadrotor" (the thesis quadrotor) or "f16" (JSBSim's F-16, airborne; control_hz 100)
+    vehicle: str = "quadrotor"
+
+    def __post_init__(self) -> None:
+        if self.vehicle not in VEHICLES:
+            raise InvalidInputError(
+                f"vehicle = {self.vehicle!r}: give one of {', '.join(VEHICLES)}"
+            )
+
+
+VEHICLES = ("quadrotor", "f16")
+
+
+class QuadrotorStack:
+    """The quadrotor's flight stack: guidance (the commander's Vehicle), the U-state-space
+    cascade with its torque-priority allocation, and the motor gate."""
+
+    n_command = 4
+    mav_type = mavlink.MAV_TYPE_QUADROTOR
+
+    def __init__(self, cfg: RuntimeConfig, dt: float):
+        self._cfg = cfg
+        self._nav_base = cfg.navigator
+        self.gains_base = CascadeGains(dt=dt)
+        self.controller = QuadrotorCascade(cfg.controller_params, self.gains_base)
+        self.guidance = Guidance(cfg.home, cfg.navigator)
+        self._was_flying = False
+        self._flying = False
+        self._zeros = np.zeros(4)
+
+    validate = None  # missions are checked by uautopilot.mission alone
+
+    def state_of(self, step) -> np.ndarray:
+        return step.state
+
+    def step(self, x: np.ndarray, dt: float, offboard) -> tuple[np.ndarray, object]:
+        g = self.guidance.step(x, dt, offboard)  # 3. guidance
+        flying = g.armed and g.setpoint is not None
+        if flying and not self._was_flying:
+            self.controller.reset()
+        self._was_flying = self._flying = flying
+        u = self.controller.step(x, g.setpoint, dt) if flying else self._zeros  # 4.
+        return self._gate(u, g.armed, flying), g  # 5. safety gate
+
+    def _gate(self, u: np.ndarray, armed: bool, flying: bool) -> np.ndarray:
+        if not (armed and flying):
+            return np.zeros(4)
+        if len(u) == 4:  # the common case without numpy calls: all four within [0, 100]
+            a, b, c, d = u.tolist()
+            if 0.0 <= a <= 100.0 and 0.0 <= b <= 100.0 and 0.0 <= c <= 100.0 and 0.0 <= d <= 100.0:
+                return u.copy()  # what np.clip returns for it (-0.0 stays -0.0); NaN fails
+        if not np.all(np.isfinite(u)):
+            return np.zeros(4)
+        return np.clip(u, 0.0, 100.0)
+
+    def apply_params(self, values) -> list:
+        self.guidance.set_navigator_params(to_navigator_params(values, self._nav_base))
+        gains = to_cascade_gains(values, self.gains_base)
+        if gains != self.controller.gains:
+            try:
+                self.controller = QuadrotorCascade(self._cfg.controller_params, gains)
+            except DesignError as exc:
+                return statustext(mavlink.MAV_SEVERITY_ERROR, f"controller not changed: {exc}")
+        return []
+
+    def snapshot_u(self, u: np.ndarray) -> np.ndarray:
+        return u
+
+    def send_actuators(self, sim: SimulatorLink, u: np.ndarray, time_usec: int, armed: bool):
+        sim.send_actuators(u, time_usec, armed)
+
+    def record_row(self, g, x: np.ndarray) -> tuple:
+        sp = g.setpoint.position_ned if g.setpoint is not None else x[:3]
+        return sp, g.phase == NavPhase.CRUISE, self._flying and self.controller.last_saturated
 
 
 class _Vehicle:
@@ -108,13 +190,14 @@ class AutopilotRuntime:
     def __init__(self, config: RuntimeConfig | None = None):
         self.config = cfg = config if config is not None else RuntimeConfig()
         self.dt = 1.0 / cfg.control_hz
-        self._nav_base = cfg.navigator
-        self._gains_base = CascadeGains(dt=self.dt)
-        self.controller = QuadrotorCascade(cfg.controller_params, self._gains_base)
-        self.guidance = Guidance(cfg.home, cfg.navigator)
-        self.missions = MissionProtocol(home=cfg.home)
-        self.params = ParameterTable(default_specs(cfg.navigator, self._gains_base))
-        self.telemetry = Telemetry()
+        self.stack: QuadrotorStack | F16Stack
+        if cfg.vehicle == "f16":
+            self.stack = F16Stack(cfg.home, self.dt)
+        else:
+            self.stack = QuadrotorStack(cfg, self.dt)
+        self.missions = MissionProtocol(home=cfg.home, validator=self.stack.validate)
+        self.params = ParameterTable(default_specs(cfg.navigator, CascadeGains(dt=self.dt)))
+        self.telemetry = Telemetry(vehicle_type=self.stack.mav_type)
         self.offboard = OffboardReceiver(home=cfg.home)
         self.failsafe = GcsFailsafe()
         self.commander = Commander(
@@ -153,7 +236,19 @@ class AutopilotRuntime:
             )
         }
         self.reached: list[int] = []
+        self.reached_usec: list[int] = []  # the time_usec of the state each item was reached at
         self.steps = 0
+        self._time_usec = 0
+
+    @property
+    def guidance(self):
+        """The flight stack's guidance: the commander's Vehicle."""
+        return self.stack.guidance
+
+    @property
+    def controller(self):
+        """The quadrotor's cascade (QuadrotorStack) or the F-16's autopilot."""
+        return self.stack.controller
 
     # --- the loop ------------------------------------------------------------------------------
 
@@ -161,40 +256,22 @@ class AutopilotRuntime:
         """Fly until the simulator goes away, ``duration_s`` of sim time, or an interrupt."""
         cfg = self.config
         self.sim.connect()
-        zeros = np.zeros(4)
+        stack = self.stack
         while True:
             step = self.sim.receive_state()  # 1. state
-            t_sim, t_wall, x = step.time_s, time.monotonic(), step.state
+            t_sim, t_wall, x = step.time_s, time.monotonic(), stack.state_of(step)
+            self._time_usec = step.time_usec
             self.endpoint.poll(t_sim, t_wall)  # 2. ground stations
             out = self._sync()
-            g = self.guidance.step(x, self.dt, self.offboard.setpoint)  # 3. guidance
-            flying = g.armed and g.setpoint is not None
-            if flying and not self._was_flying:
-                self.controller.reset()
-            self._was_flying = flying
-            u = self.controller.step(x, g.setpoint, self.dt) if flying else zeros  # 4.
-            u = self._gate(u, g.armed, flying)  # 5. safety gate
-            self.sim.send_actuators(u, step.time_usec, g.armed)  # 6. actuators
+            u, g = stack.step(x, self.dt, self.offboard.setpoint)  # 3.-5. guidance, control, gate
+            stack.send_actuators(self.sim, u, step.time_usec, g.armed)  # 6. actuators
             out += self._report(g)
             self.telemetry.update(self._snapshot(t_sim, x, u, g))
             self.endpoint.send(out)
-            self._log(step.time_usec, x, u, g, flying)
+            self._log(step.time_usec, x, u, g)
             self.steps += 1
             if cfg.duration_s is not None and t_sim >= cfg.duration_s:
                 return
-
-    _was_flying = False
-
-    def _gate(self, u: np.ndarray, armed: bool, flying: bool) -> np.ndarray:
-        if not (armed and flying):
-            return np.zeros(4)
-        if len(u) == 4:  # the common case without numpy calls: all four within [0, 100]
-            a, b, c, d = u.tolist()
-            if 0.0 <= a <= 100.0 and 0.0 <= b <= 100.0 and 0.0 <= c <= 100.0 and 0.0 <= d <= 100.0:
-                return u.copy()  # what np.clip returns for it (-0.0 stays -0.0); NaN fails
-        if not np.all(np.isfinite(u)):
-            return np.zeros(4)
-        return np.clip(u, 0.0, 100.0)
 
     # --- keeping the pieces in step ------------------------------------------------------------
 
@@ -220,23 +297,17 @@ class AutopilotRuntime:
 
     def _apply_params(self, changes) -> list:
         values = self.params.values
-        self.guidance.set_navigator_params(to_navigator_params(values, self._nav_base))
         self.offboard.loss_timeout_s = float(values["COM_OF_LOSS_T"])
         self.failsafe.timeout_s = float(values["COM_DL_LOSS_T"])
         self.failsafe.action = _ACTIONS[DataLinkLossAction(int(values["NAV_DLL_ACT"]))]
-        gains = to_cascade_gains(values, self._gains_base)
-        if gains != self.controller.gains:
-            try:
-                self.controller = QuadrotorCascade(self.config.controller_params, gains)
-            except DesignError as exc:
-                return statustext(mavlink.MAV_SEVERITY_ERROR, f"controller not changed: {exc}")
-        return []
+        return self.stack.apply_params(values)
 
     def _report(self, g) -> list:
         out: list = []
         for ev in g.events:
             if isinstance(ev, ItemReached):
                 self.reached.append(ev.seq)
+                self.reached_usec.append(self._time_usec)
                 out.append(self.missions.item_reached_msg(ev.seq))
             elif isinstance(ev, CurrentItemChanged):  # state and mode as telemetry reports them
                 mode = 1 if self.commander.mode is FlightMode.MISSION else 2
@@ -254,29 +325,30 @@ class AutopilotRuntime:
         seq = g.mission_seq
         return VehicleSnapshot(
             sim_time_s=t_sim,
-            state=x,
+            state=x[:12],
             home=self.config.home,
             armed=self.commander.armed,
             mode=self.commander.mode,
             landed_state=int(g.landed_state),
-            u_v2=u,
+            u_v2=self.stack.snapshot_u(u),
             mission_current=self.missions.to_wire_seq(seq) if seq is not None else 0,
             mission_total=len(mission.items) if mission is not None else 0,
             mission_state=int(g.mission_state if mission is not None else MissionState.NO_MISSION),
             failsafe=self.commander.failsafe,
         )
 
-    def _log(self, time_usec: int, x, u, g, flying: bool) -> None:
+    def _log(self, time_usec: int, x, u, g) -> None:
         if self.config.record_path is None:
             return
         r = self._record
+        setpoint, cruising, saturated = self.stack.record_row(g, x)
         r["time_usec"].append(time_usec)
         r["state"].append(x)
         r["u"].append(u)
-        r["setpoint"].append(g.setpoint.position_ned if g.setpoint is not None else x[:3])
-        r["cruising"].append(g.phase == NavPhase.CRUISE)
+        r["setpoint"].append(setpoint)
+        r["cruising"].append(cruising)
         r["mission_seq"].append(-1 if g.mission_seq is None else g.mission_seq)
-        r["saturated"].append(flying and self.controller.last_saturated)
+        r["saturated"].append(saturated)
         r["armed"].append(g.armed)
 
     def close(self) -> None:
@@ -287,6 +359,7 @@ class AutopilotRuntime:
                 self.config.record_path,
                 **{k: np.array(v) for k, v in r.items()},
                 reached=np.array(self.reached, dtype=int),
+                reached_usec=np.array(self.reached_usec, dtype=np.int64),
             )
         self.sim.close()
         self.endpoint.close()
@@ -327,7 +400,15 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_HOME,
         help="home LAT,LON,ALT_AMSL_M (must be the simulator's)",
     )
-    p.add_argument("--rate-hz", type=float, default=250.0, help="control rate (250 Hz)")
+    p.add_argument(
+        "--vehicle",
+        choices=VEHICLES,
+        default="quadrotor",
+        help="the vehicle the simulator flies (`uautopilot sim --vehicle`): quadrotor or f16",
+    )
+    p.add_argument(
+        "--rate-hz", type=float, default=None, help="control rate (quadrotor 250 Hz, F-16 100 Hz)"
+    )
     p.add_argument(
         "--timeout",
         type=float,
@@ -363,7 +444,10 @@ def main(argv: list[str] | None = None) -> int:
             sim_url=args.sim,
             gcs_urls=tuple(args.gcs) if args.gcs else DEFAULT_GCS_URLS,
             home=args.home,
-            control_hz=args.rate_hz,
+            control_hz=args.rate_hz
+            if args.rate_hz is not None
+            else (100.0 if args.vehicle == "f16" else 250.0),
+            vehicle=args.vehicle,
             sim_timeout_s=args.timeout,
             tlog_path=args.tlog,
             record_path=args.record,

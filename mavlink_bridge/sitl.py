@@ -6,6 +6,14 @@ disarmed, stops both processes and prints the same summary as ``uautopilot fly``
 what the simulator simulated and what the autopilot recorded. Without one it runs both until
 interrupted, for an external ground station (QGroundControl, MAVProxy, MAVSDK) on the PX4
 SITL ports. Either process dying is reported by name, and the command exits non-zero.
+
+``vehicle="f16"``: the simulator serves JSBSim's F-16 trimmed in level flight over home
+(``height_m`` above it, the cruise airspeed, heading towards the first waypoint, as ``uautopilot
+fly --vehicle f16`` starts it), the autopilot flies it with the F-16 stack at 100 Hz; the ground
+station uploads (the autopilot checks the mission for the aircraft and may refuse it with the
+reason), arms (engages the autopilot) and starts the mission, and the flight ends
+``orbit_after_s`` of wall time after the last item was reached (the aircraft orbits). The summary
+is ``sim.f16_flight``'s ``F16FlightSummary``, computed from the simulator's true states.
 """
 
 from __future__ import annotations
@@ -26,7 +34,7 @@ import numpy as np
 
 from mavlink_bridge.gcs_client import GroundStation, VehicleError
 from uautopilot.flight_metrics import FlightSummary, summarise
-from uautopilot.mission import Mission
+from uautopilot.mission import MavCmd, Mission, to_local
 
 
 class Stopped(VehicleError):
@@ -58,7 +66,7 @@ def _stop_on_sigterm():
 
 @dataclass(frozen=True)
 class SitlResult:
-    summary: FlightSummary
+    summary: FlightSummary  # F16FlightSummary for the F-16
     sim_record: dict
     autopilot_record: dict
     statustext: tuple[str, ...]
@@ -111,8 +119,15 @@ def fly_sitl(
     timeout_s: float | None = None,
     tlog_path: str | None = None,
     log=None,
+    vehicle: str = "quadrotor",
+    height_m: float = 3048.0,
+    orbit_after_s: float = 0.5,
 ) -> SitlResult:
-    """Fly ``mission`` over MAVLink lockstep with the simulator and autopilot as processes."""
+    """Fly ``mission`` over MAVLink lockstep with the simulator and autopilot as processes
+    (``vehicle``: "quadrotor" or "f16", see the module docstring)."""
+    if vehicle not in ("quadrotor", "f16"):
+        raise VehicleError(f"vehicle {vehicle!r}: give 'quadrotor' or 'f16'")
+    f16 = vehicle == "f16"
     h = mission.home
     home = f"{h.lat_deg!r},{h.lon_deg!r},{h.alt_amsl_m!r}"
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
@@ -128,6 +143,9 @@ def fly_sitl(
             "--accept-timeout",
             "30",
         ]
+        if f16:
+            sim_args += ["--vehicle", "f16", "--height", repr(float(height_m))]
+            sim_args += ["--heading-deg", repr(_first_heading_deg(mission))]
         if speed_factor is not None:
             sim_args += ["--speed-factor", str(speed_factor)]
         ap_args = [
@@ -140,6 +158,8 @@ def fly_sitl(
             "--record",
             str(ap_rec),
         ]
+        if f16:
+            ap_args += ["--vehicle", "f16"]
         if tlog_path:
             ap_args += ["--tlog", tlog_path]
         gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", vehicle_name="autopilot")
@@ -151,7 +171,10 @@ def fly_sitl(
                 gs.arm()
                 gs.start_mission()
                 limit = timeout_s if timeout_s is not None else 600.0
-                completed = _watch(gs, procs, len(mission.items), limit)
+                if f16:
+                    completed = _watch_f16(gs, procs, len(mission.items), limit, orbit_after_s)
+                else:
+                    completed = _watch(gs, procs, len(mission.items), limit)
             finally:
                 procs.stop()
                 gs.close()
@@ -159,8 +182,13 @@ def fly_sitl(
         ap = dict(np.load(ap_rec)) if ap_rec.exists() else None
     if sim is None or ap is None:
         raise VehicleError("a process ended without writing its record; see its output")
+    summary = (
+        f16_summary(sim, ap, mission, completed)
+        if f16
+        else _summary(sim, ap, len(mission.items), completed)
+    )
     return SitlResult(
-        summary=_summary(sim, ap, len(mission.items), completed),
+        summary=summary,
         sim_record=sim,
         autopilot_record=ap,
         statustext=tuple(gs.progress.statustext),
@@ -174,6 +202,109 @@ def _watch(gs: GroundStation, procs: _Processes, n_items: int, limit_s: float) -
         if gs.watch_mission(n_items, 0.5):
             return True
     return False
+
+
+def _first_heading_deg(mission: Mission) -> float:
+    """Heading from home towards the first waypoint (0 without one), deg."""
+    for li in to_local(mission).items:
+        if li.north_m is not None and li.east_m is not None:
+            return math.degrees(math.atan2(li.east_m, li.north_m))
+    return 0.0
+
+
+def _watch_f16(
+    gs: GroundStation, procs: _Processes, n_items: int, limit_s: float, orbit_after_s: float
+) -> bool:
+    """Until the last item is reached (then ``orbit_after_s`` more of the orbit), or timeout."""
+    deadline = time.monotonic() + limit_s
+    p = gs.progress
+    while time.monotonic() < deadline:
+        procs.check()
+        gs.watch_mission(n_items, 0.2)  # pumps the progress; the F-16 never disarms
+        if (n_items - 1) in p.reached:
+            end = time.monotonic() + orbit_after_s
+            while time.monotonic() < end:
+                gs.watch_mission(n_items, 0.05)
+            return True
+    return False
+
+
+def f16_summary(sim: dict, ap: dict, mission: Mission, completed: bool):
+    """``sim.f16_flight.F16FlightSummary`` of an F-16 SITL flight: the simulator's true states
+    (the rows the autopilot answered), the autopilot's setpoints and reached items."""
+    from sim.f16_flight import F16FlightSummary, _steady_cruise
+    from uautopilot.f16 import state as S
+    from uautopilot.f16.navigation import F16NavParams
+
+    t_sim = sim["time_usec"]
+    dt_us = int(t_sim[1] - t_sim[0]) if len(t_sim) > 1 else 10_000
+    dt = dt_us * 1e-6
+    rows = ((ap["time_usec"] - t_sim[0]) // dt_us).astype(int)
+    rows = rows[rows + 1 < len(sim["states"])]
+    n = len(rows)
+    states = sim["states"][rows + 1]  # after each answered step, as fly_f16_mission records
+    commands = sim["commands"][rows]
+    setpoints = ap["setpoint"][:n]
+    engaged = ap["armed"][:n]
+    phase = np.where(ap["cruising"][:n], "leg", "orbit").astype(object)
+    cruising = _steady_cruise(states, setpoints, phase, dt, 30.0) & engaged
+    speed_err = np.abs(states[:, S.AIRSPEED] - setpoints[:, 0]) / setpoints[:, 0] * 100.0
+    items = {it.seq: it for it in mission.items}
+    local = {li.seq: li for li in to_local(mission).items}
+    reached = [int(s) for s in ap["reached"]]
+    by_usec = {int(t): k for k, t in enumerate(t_sim)}
+    dist, alt_err = [], []
+    for seq, t_usec in zip(reached, ap["reached_usec"], strict=True):
+        item = items.get(seq)
+        if item is None or item.command != MavCmd.NAV_WAYPOINT:
+            continue
+        x = sim["states"][by_usec[int(t_usec)]]  # the state the autopilot saw at the reach
+        li = local[seq]
+        dist.append(math.hypot(x[S.N] - li.north_m, x[S.E] - li.east_m))
+        alt_err.append(abs(li.down_m - x[S.D]))
+    wp_total = sum(1 for it in mission.items if it.command == MavCmd.NAV_WAYPOINT)
+    wall = float(sim.get("wall_time_s", math.nan))
+    sim_time = n * dt
+    fly = states[engaged] if engaged.any() else states
+    return F16FlightSummary(
+        completed=completed,
+        reason="mission complete" if completed else "timeout",
+        items_reached=len(set(reached)),
+        items_total=len(mission.items),
+        waypoints_reached=len(dist),
+        waypoints_total=wp_total,
+        sim_time_s=sim_time,
+        wall_time_s=wall,
+        real_time_factor=sim_time / wall if wall > 0 else math.nan,
+        max_waypoint_distance_m=max(dist, default=math.nan),
+        max_waypoint_altitude_error_m=max(alt_err, default=math.nan),
+        max_cruise_airspeed_error_pct=float(speed_err[cruising].max())
+        if cruising.any()
+        else math.nan,
+        cruise_samples=int(cruising.sum()),
+        max_alpha_deg=math.degrees(float(fly[:, S.ALPHA].max())),
+        max_bank_deg=math.degrees(float(np.abs(fly[:, S.PHI]).max())),
+        max_nz_g=float(fly[:, S.NZ].max()),
+        min_nz_g=float(fly[:, S.NZ].min()),
+        min_height_agl_m=float(states[:, S.AGL].min()),
+        max_throttle=float(commands[:, S.THROTTLE].max()),
+        fuel_start_kg=float(sim["states"][0, S.FUEL]),
+        fuel_end_kg=float(states[-1, S.FUEL]),
+        fuel_planned_kg=_planned_fuel(mission, sim["states"][0], F16NavParams()),
+    )
+
+
+def _planned_fuel(mission: Mission, x0, params) -> float:
+    from uautopilot.f16 import state as S
+    from uautopilot.f16.navigation import check_f16_mission
+
+    plan = check_f16_mission(
+        mission,
+        params,
+        start_ned=(float(x0[S.N]), float(x0[S.E]), float(x0[S.D])),
+        fuel_kg=float(x0[S.FUEL]),
+    )
+    return plan.fuel_needed_kg
 
 
 def _summary(sim: dict, ap: dict, n_items: int, completed: bool) -> FlightSummary:

@@ -565,7 +565,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--record",
         default=None,
         metavar="FILE.npz",
-        help="write what was simulated (time_usec, states, commands, armed) at the end",
+        help="write what was simulated (time_usec, states, commands, armed, wall_time_s) at "
+        "the end",
     )
     return p
 
@@ -638,6 +639,7 @@ def main(argv: list[str] | None = None) -> int:
                 states=rec.states,
                 commands=rec.commands,
                 armed=rec.armed,
+                wall_time_s=server.wall_time_s,
             )
         if rec.steps:
             wall = max(server.wall_time_s, 1e-9)

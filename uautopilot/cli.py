@@ -72,8 +72,12 @@ def _cmd_fly_f16(args: argparse.Namespace) -> int:
     except UAutopilotError as exc:
         print(f"uautopilot fly: {exc}", file=sys.stderr)
         return 2
-    s = result.summary
-    if args.json:
+    return _print_f16_summary(result.summary, args.json)
+
+
+def _print_f16_summary(s, as_json: bool) -> int:
+    """Print an F16FlightSummary; 0 if the mission completed, else 1."""
+    if as_json:
         print(json.dumps(s.as_dict()))
     else:
         print(f"mission {'completed' if s.completed else 'NOT completed'}: {s.reason}")
@@ -167,6 +171,7 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
             timeout_s=args.timeout,
             tlog_path=tlog,
             log=log,
+            vehicle=args.vehicle,
         )
         if args.rrd:
             from mavlink_bridge.dashboard import DashboardOptions, new_recording, replay_tlog
@@ -181,6 +186,8 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
     except (VehicleError, LinkError) as exc:
         print(f"uautopilot sitl: {exc}", file=sys.stderr)
         return 1
+    if args.vehicle == "f16":
+        return _print_f16_summary(result.summary, args.json)
     _print_summary(result.summary, args.json)
     return 0 if result.summary.completed else 1
 
@@ -321,6 +328,13 @@ def build_parser() -> argparse.ArgumentParser:
         "unless --tlog names another)",
     )
     sitl.add_argument("--verbose", action="store_true", help="show the processes' output")
+    sitl.add_argument(
+        "--vehicle",
+        choices=("quadrotor", "f16"),
+        default="quadrotor",
+        help="the quadrotor (default) or JSBSim's F-16 (starts trimmed at 10,000 ft over home, "
+        "flies the mission and orbits)",
+    )
     sitl.set_defaults(func=_cmd_sitl)
     return parser
 

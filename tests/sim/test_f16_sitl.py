@@ -1,0 +1,68 @@
+"""The F-16 over MAVLink lockstep (simulator and autopilot as two processes, a ground station
+uploading, arming and starting): the box mission within the issue's acceptance, and a mission
+the aircraft cannot reach refused at upload with the reason."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from mavlink_bridge.gcs_client import VehicleError
+from mavlink_bridge.mission_files import load_mission
+from mavlink_bridge.sitl import fly_sitl
+from sim.f16_flight import fly_f16_mission
+from uautopilot.mission import MavCmd, MavFrame, Mission, MissionItem
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+FT = 0.3048
+
+
+@pytest.fixture(scope="module")
+def box():
+    mission = load_mission(MISSIONS / "f16_edwards_box.plan")
+    return mission, fly_sitl(mission, vehicle="f16", timeout_s=240)
+
+
+def test_the_box_is_flown_over_mavlink_within_the_acceptance(box):
+    mission, result = box
+    s = result.summary
+    assert s.completed and s.items_reached == s.items_total == len(mission.items)
+    assert s.waypoints_reached == s.waypoints_total == 4
+    assert s.max_waypoint_distance_m <= 300.0  # every waypoint's acceptance radius
+    assert s.max_waypoint_altitude_error_m <= 50.0 * FT
+    assert s.cruise_samples > 1000 and s.max_cruise_airspeed_error_pct <= 5.0
+    assert s.max_alpha_deg <= 15.0
+    assert s.min_height_agl_m >= 1000.0 * FT
+    assert s.max_throttle <= 0.5  # no afterburner asked for
+    assert 0.0 < s.fuel_start_kg - s.fuel_end_kg < s.fuel_planned_kg
+    assert "Mission accepted: 5 items" in result.statustext
+    # every item reached over the wire, in order (MISSION_ITEM_REACHED, wire seqs 0..4)
+    assert [int(v) for v in result.autopilot_record["reached"]] == [1, 2, 3, 4, 5]
+
+
+def test_the_mavlink_flight_matches_the_in_process_one(box):
+    mission, result = box
+    local = fly_f16_mission(mission).summary
+    s = result.summary
+    # the same navigator and autopilot on the float32 wire state: the same figures to a
+    # fraction of their limits (the lockstep flight starts a few steps later, trim held)
+    assert s.max_waypoint_altitude_error_m == pytest.approx(
+        local.max_waypoint_altitude_error_m, abs=0.5
+    )
+    assert s.max_alpha_deg == pytest.approx(local.max_alpha_deg, abs=0.5)
+    assert s.max_bank_deg == pytest.approx(local.max_bank_deg, abs=1.0)
+
+
+def test_a_mission_out_of_reach_is_refused_at_upload_with_the_reason():
+    home = load_mission(MISSIONS / "f16_edwards_box.plan").home
+    far = MissionItem(
+        seq=1,
+        frame=MavFrame.GLOBAL_RELATIVE_ALT,
+        command=MavCmd.NAV_WAYPOINT,
+        x=home.lat_deg + 4.5,  # 500 km north
+        y=home.lon_deg,
+        z=3048.0,
+    )
+    with pytest.raises(VehicleError, match=r"refused the mission: MAV_MISSION_DENIED.*fuel"):
+        fly_sitl(Mission(home, (far,)), vehicle="f16", timeout_s=30)
