@@ -885,16 +885,13 @@ def f16_state_from(
     terrain = home.alt_amsl_m if terrain_amsl_m is None else float(terrain_amsl_m)
     nz = 1.0 if zacc_m_s2 is None else -float(zacc_m_s2) / STANDARD_GRAVITY
     sound = math.sqrt(_ISA_GAMMA * _ISA_R_AIR * isa_temperature_k(alt))
-    x = np.empty(S.N_STATE)
-    x[:12] = s
-    x[S.AIRSPEED], x[S.ALPHA], x[S.BETA] = airspeed, alpha, beta
-    x[S.ALT], x[S.AGL] = alt, alt - terrain
-    x[S.FUEL], x[S.THROTTLE_POS], x[S.N2] = fuel_kg, throttle_pos, n2_pct
-    x[S.NZ], x[S.MACH], x[S.THRUST] = nz, airspeed / sound, 0.0
-    if not np.isfinite(x).all():
-        bad = int(np.flatnonzero(~np.isfinite(x))[0])
-        raise InvalidInputError(f"F-16 state entry {S.STATE_NAMES[bad]} is not finite")
-    return x
+    # in the order of uautopilot.f16.state (AIRSPEED .. THRUST follow the 12 entries)
+    extra = [airspeed, alpha, beta, alt, alt - terrain, float(fuel_kg), float(throttle_pos)]
+    extra += [float(n2_pct), nz, airspeed / sound, 0.0]
+    if not math.isfinite(sum(extra)):
+        bad = next(i for i, v in enumerate(extra) if not math.isfinite(v))
+        raise InvalidInputError(f"F-16 state entry {S.STATE_NAMES[12 + bad]} is not finite")
+    return np.array(s + extra)
 
 
 def _f16_controls(u) -> list[float]:
