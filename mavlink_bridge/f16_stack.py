@@ -21,9 +21,9 @@ The aircraft is airborne and trimmed from time 0 (``sim.server.F16Vehicle``), so
 The autopilot is designed on JSBSim's linearisation at the trim of the first state the
 simulator sends (its height above home and airspeed), as ``sim.f16_flight`` designs it at the
 start: ``sim.f16.linearise`` is the design tool here, not the plant (the plant is in the
-simulator process). The fuel on board is not in the simulator link's step (it arrives as a
-NAMED_VALUE_FLOAT that ``SimulatorLink`` does not pass on yet): it is ``fuel_kg`` of the
-configuration, the fuel the simulator starts with.
+simulator process). The fuel on board, the throttle position and N2 are the simulator's
+NAMED_VALUE_FLOAT values of the step (``hil_codec``); a simulator that does not send the fuel
+gets ``fuel_kg`` (the default start fuel) for the mission checks.
 """
 
 from __future__ import annotations
@@ -74,7 +74,8 @@ class F16Stack:
     """The F-16's guidance (the commander's Vehicle), autopilot and gate (module docstring).
 
     home: the NED origin (the simulator's). dt: control period, s. fuel_kg: fuel on board for
-    the mission checks. terrain_amsl_m: flat terrain altitude (None: home's).
+    the mission checks when the simulator does not send FUEL_KG. terrain_amsl_m: flat terrain
+    altitude (None: home's).
     """
 
     n_command = S.N_COMMAND
@@ -117,10 +118,13 @@ class F16Stack:
     def state_of(self, step) -> np.ndarray:
         """The (23,) F-16 state from a ``SimulatorStep`` (``hil_codec.f16_state_from``)."""
         zacc = step.sensor.zacc if step.sensor is not None else None
+        named = step.named_values
         return hil_codec.f16_state_from(
             step.state,
             self.home,
-            fuel_kg=self.fuel_kg,
+            fuel_kg=named.get(hil_codec.F16_FUEL_NAME, self.fuel_kg),
+            throttle_pos=named.get(hil_codec.F16_THROTTLE_NAME, 0.0),
+            n2_pct=named.get(hil_codec.F16_N2_NAME, 0.0),
             zacc_m_s2=zacc,
             terrain_amsl_m=self.terrain_amsl_m,
         )

@@ -51,6 +51,7 @@ _STEP_IDS = {
     mavlink.MAVLINK_MSG_ID_HIL_GPS: "HIL_GPS",
 }
 _U64 = struct.Struct("<Q")
+_MAX_NAMED = 32  # NAMED_VALUE_FLOAT frames kept between two states (the newest)
 
 
 def _peek(raw: bytes) -> tuple[int, int]:
@@ -86,11 +87,14 @@ class SimulatorStep:
     HIL_SENSOR and HIL_GPS messages (None if not sent this step; HIL_GPS comes at 10 Hz),
     decoded when first read (the autopilot flies on the state alone).
     frames: the frames of that step's other messages by message id (CRC-checked).
+    named: the NAMED_VALUE_FLOAT frames that came since the previous state (the simulator's
+    values of this step that no HIL message carries, e.g. the F-16's fuel; ``hil_codec``).
     """
 
     time_usec: int
     state: np.ndarray
     frames: dict[int, bytes] = field(default_factory=dict, repr=False)
+    named: tuple[bytes, ...] = field(default=(), repr=False)
 
     @property
     def time_s(self) -> float:
@@ -103,6 +107,11 @@ class SimulatorStep:
     @functools.cached_property
     def hil_state(self):
         return self._message(mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
+
+    @functools.cached_property
+    def named_values(self) -> dict[str, float]:
+        """name -> value of this step's NAMED_VALUE_FLOAT messages (the last of a name wins)."""
+        return dict(hil_codec.named_value(decode_frame(raw)) for raw in self.named)
 
     @functools.cached_property
     def sensor(self):
@@ -166,6 +175,7 @@ class SimulatorLink:
         self._pending: deque = deque()
         self._last_time: int | None = None
         self._step_frames: dict[int, tuple[int, bytes]] = {}  # id -> (time_usec, frame)
+        self._named: list[bytes] = []  # NAMED_VALUE_FLOAT frames since the last state
         self.ignored_duplicates = 0
         hostport = url.removeprefix("tcp:").removeprefix("//")
         self.name = f"simulator at {hostport}"
@@ -251,6 +261,11 @@ class SimulatorLink:
     def _take(self, raw: bytes) -> SimulatorStep | None:
         msgid, t = _peek(raw)
         if t < 0:
+            if msgid == mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT:  # values of the coming step
+                named = self._named
+                named.append(raw)
+                if len(named) > _MAX_NAMED:
+                    del named[0]
             return None  # not a step message
         last = self._last_time
         if last is not None and t <= last:
@@ -274,7 +289,8 @@ class SimulatorLink:
             frames[msgid] = raw
         self._step_frames = {}
         self._last_time = t
-        return SimulatorStep(time_usec=t, state=state, frames=frames)
+        named, self._named = tuple(self._named), []
+        return SimulatorStep(time_usec=t, state=state, frames=frames, named=named)
 
     def send_actuators(self, u_v2, time_usec: int, armed: bool) -> None:
         """Send HIL_ACTUATOR_CONTROLS (lockstep) answering the state stamped ``time_usec``."""

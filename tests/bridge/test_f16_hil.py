@@ -11,6 +11,7 @@ import pytest
 
 from mavlink_bridge import hil_codec
 from mavlink_bridge.link import Link
+from mavlink_bridge.sim_link import SimulatorLink
 from sim.f16 import F16InitialCondition, F16Sim
 from sim.server import F16Vehicle, SimulatorServer
 from uautopilot.errors import InvalidInputError
@@ -112,3 +113,30 @@ def test_lockstep_f16_equals_the_in_process_plant(initial):
         x = ref.step(x, u, DT)
     np.testing.assert_array_equal(rec.states[n], x)
     assert abs(x[S.PHI]) > math.radians(5.0)  # the roll command was flown
+
+
+def test_the_simulator_link_hands_each_step_its_named_values(initial):
+    n = 20
+    server = SimulatorServer(F16Vehicle(F16Sim(initial)), port=0, dt=DT, duration_s=n * DT)
+    _, port = server.open()
+    outcome: dict = {}
+    thread = threading.Thread(target=lambda: outcome.update(rec=server.run(5.0)), daemon=True)
+    thread.start()
+    steps = []
+    try:
+        with SimulatorLink(f"tcp:127.0.0.1:{port}", timeout_s=5.0) as link:
+            for _ in range(n):
+                step = link.receive_state()
+                steps.append(step)
+                cmd = server.vehicle.plant.trim_result.command
+                link.link.send(hil_codec.encode_f16_actuators(cmd, step.time_usec, True))
+    finally:
+        thread.join(10.0)
+        server.close()
+    states = outcome["rec"].states
+    for k, step in enumerate(steps):
+        nv = step.named_values
+        assert set(nv) == set(hil_codec.F16_NAMED_VALUES)  # this step's three, no more
+        assert nv["FUEL_KG"] == pytest.approx(states[k, S.FUEL], rel=1e-7)
+        assert nv["THR_POS"] == pytest.approx(states[k, S.THROTTLE_POS], rel=1e-6)
+    assert steps[-1].named_values["FUEL_KG"] < steps[0].named_values["FUEL_KG"]  # it burns
