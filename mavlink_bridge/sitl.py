@@ -19,6 +19,7 @@ is ``sim.f16_flight``'s ``F16FlightSummary``, computed from the simulator's true
 from __future__ import annotations
 
 import math
+import os
 import signal
 import socket
 import subprocess
@@ -79,19 +80,35 @@ def free_port(kind: int = socket.SOCK_STREAM) -> int:
         return s.getsockname()[1]
 
 
-def _python_main(module: str, args: list[str], log) -> subprocess.Popen:
-    code = f"import sys; from {module} import main; sys.exit(main(sys.argv[1:]))"
+def _python_main(module: str, args: list[str], log, cpu: int | None = None) -> subprocess.Popen:
+    pin = f"import os; os.sched_setaffinity(0, {{{cpu}}}); " if cpu is not None else ""
+    code = f"{pin}import sys; from {module} import main; sys.exit(main(sys.argv[1:]))"
     return subprocess.Popen(
         [sys.executable, "-c", code, *args], stdout=log, stderr=log, stdin=subprocess.DEVNULL
     )
 
 
-class _Processes:
-    """The two processes; ``check`` names one that has died."""
+def lockstep_cpu() -> int | None:
+    """The CPU to run both lockstep processes on (the highest this process may use), or None
+    where the OS has no CPU affinity.
 
-    def __init__(self, sim_args: list[str], ap_args: list[str], log):
-        self.sim = _python_main("sim.server", sim_args, log)
-        self.autopilot = _python_main("mavlink_bridge.runtime", ap_args, log)
+    In lockstep the simulator and the autopilot take turns (each waits for the other's
+    message), so one CPU costs them no parallelism, and it spares every step two cross-CPU
+    wake-ups: on the 2-vCPU development VM a box flight ran at 13.5x real time with both on one
+    CPU against 5-10x when the scheduler spread them (bench/bench_sitl.py, bench/README.md),
+    and also with two busy processes competing for the CPUs (the scheduler moves those)."""
+    if not hasattr(os, "sched_getaffinity"):
+        return None
+    cpus = os.sched_getaffinity(0)
+    return max(cpus) if cpus else None
+
+
+class _Processes:
+    """The two processes; ``check`` names one that has died. ``cpu``: run both on it."""
+
+    def __init__(self, sim_args: list[str], ap_args: list[str], log, cpu: int | None = None):
+        self.sim = _python_main("sim.server", sim_args, log, cpu)
+        self.autopilot = _python_main("mavlink_bridge.runtime", ap_args, log, cpu)
 
     def check(self) -> None:
         for name, proc in (("simulator", self.sim), ("autopilot", self.autopilot)):
@@ -122,9 +139,12 @@ def fly_sitl(
     vehicle: str = "quadrotor",
     height_m: float = 3048.0,
     orbit_after_s: float = 0.5,
+    one_cpu: bool = True,
 ) -> SitlResult:
     """Fly ``mission`` over MAVLink lockstep with the simulator and autopilot as processes
-    (``vehicle``: "quadrotor" or "f16", see the module docstring)."""
+    (``vehicle``: "quadrotor" or "f16", see the module docstring). ``one_cpu``: run the two
+    processes on one CPU when they run as fast as they can (no ``speed_factor``), see
+    ``lockstep_cpu``."""
     if vehicle not in ("quadrotor", "f16"):
         raise VehicleError(f"vehicle {vehicle!r}: give 'quadrotor' or 'f16'")
     f16 = vehicle == "f16"
@@ -164,7 +184,10 @@ def fly_sitl(
             ap_args += ["--tlog", tlog_path]
         gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", vehicle_name="autopilot")
         with _stop_on_sigterm():
-            procs = _Processes(sim_args, ap_args, log if log is not None else subprocess.DEVNULL)
+            cpu = lockstep_cpu() if one_cpu and speed_factor is None else None
+            procs = _Processes(
+                sim_args, ap_args, log if log is not None else subprocess.DEVNULL, cpu
+            )
             try:
                 gs.wait_heartbeat(30.0)
                 gs.upload(mission)
