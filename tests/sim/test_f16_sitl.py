@@ -24,6 +24,7 @@ def box():
     return mission, fly_sitl(mission, vehicle="f16", timeout_s=240)
 
 
+@pytest.mark.slow
 def test_the_box_is_flown_over_mavlink_within_the_acceptance(box):
     mission, result = box
     s = result.summary
@@ -41,6 +42,7 @@ def test_the_box_is_flown_over_mavlink_within_the_acceptance(box):
     assert [int(v) for v in result.autopilot_record["reached"]] == [1, 2, 3, 4, 5]
 
 
+@pytest.mark.slow
 def test_the_mavlink_flight_matches_the_in_process_one(box):
     mission, result = box
     local = fly_f16_mission(mission).summary
@@ -54,6 +56,7 @@ def test_the_mavlink_flight_matches_the_in_process_one(box):
     assert s.max_bank_deg == pytest.approx(local.max_bank_deg, abs=1.0)
 
 
+@pytest.mark.slow
 def test_a_mission_out_of_reach_is_refused_at_upload_with_the_reason():
     home = load_mission(MISSIONS / "f16_edwards_box.plan").home
     far = MissionItem(
