@@ -12,11 +12,13 @@ the ground station engages the autopilot), the wall time per step, and the fligh
 The issue's target is >= 30x real time. The in-process flight (bench/bench_f16.py (d)) is the
 upper bound: 106-133x.
 
-Measured (2 shared cores, load average ~2 from other work): 12.6x and 14.6x (793 and
-684 us/step): the target is missed by 2x. A profile of the autopilot process over 60 s
-(cProfile) puts 237 us a step in the socket send of HIL_ACTUATOR_CONTROLS (the woken
-simulator runs in its time slice: lockstep is serial) and 72 us waiting in poll; the F-16's
-own parts are small (state rebuild 34 us, still-air data 12 us under the profiler).
+Measured on the 2-vCPU VM shared with other work (load average 1-2): 12.6x and 14.6x (793 and
+684 us/step) with the two processes left to the scheduler; 17.1x, 16.9x and 15.4x (585-649
+us/step) since ``fly_sitl`` runs both on one CPU (``sitl.lockstep_cpu``). The target is missed
+by about 2x. A profile of the autopilot process (cProfile, 60 s) put 237 us a step in the socket
+send of HIL_ACTUATOR_CONTROLS (the woken simulator runs in that time: lockstep is serial) and
+72 us waiting in poll; the F-16's own parts are small (the state rebuild 6 us since it builds a
+list, the sensor decode for nz 8 us, the autopilot ~30 us, JSBSim ~22 us in the simulator).
 
 Run: .venv/bin/python bench/bench_f16_sitl.py [--runs 3]
 """
