@@ -6,6 +6,7 @@ commanded is None, never NaN or a magic number (PX4's TrajectorySetpoint uses Na
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,12 +30,26 @@ class PositionSetpointNed:
     yaw_rad: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(
-            self, "position_ned", finite_array(self.position_ned, "position_ned", (3,))
-        )
+        # built every control period (by the navigator): finite float64 (3,) arrays and finite
+        # floats are kept as they are without finite_array's numpy calls (it would return the
+        # same array; float() of a float is itself), anything else takes finite_array
+        if not _finite_vector3(self.position_ned):
+            object.__setattr__(
+                self, "position_ned", finite_array(self.position_ned, "position_ned", (3,))
+            )
         for name in ("velocity_ned", "acceleration_ned"):
             value = getattr(self, name)
-            if value is not None:
+            if value is not None and not _finite_vector3(value):
                 object.__setattr__(self, name, finite_array(value, name, (3,)))
-        if self.yaw_rad is not None:
-            object.__setattr__(self, "yaw_rad", float(finite_array(self.yaw_rad, "yaw_rad", ())))
+        yaw = self.yaw_rad
+        if yaw is not None and not (type(yaw) is float and math.isfinite(yaw)):
+            object.__setattr__(self, "yaw_rad", float(finite_array(yaw, "yaw_rad", ())))
+
+
+def _finite_vector3(value) -> bool:
+    return (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and value.shape == (3,)
+        and math.isfinite(sum(value.tolist()))
+    )
