@@ -81,8 +81,9 @@ def free_port(kind: int = socket.SOCK_STREAM) -> int:
 
 
 def _python_main(module: str, args: list[str], log, cpu: int | None = None) -> subprocess.Popen:
+    # pinned after the imports: the two start-ups (~1.5 s of CPU each) still run side by side
     pin = f"import os; os.sched_setaffinity(0, {{{cpu}}}); " if cpu is not None else ""
-    code = f"{pin}import sys; from {module} import main; sys.exit(main(sys.argv[1:]))"
+    code = f"import sys; from {module} import main; {pin}sys.exit(main(sys.argv[1:]))"
     return subprocess.Popen(
         [sys.executable, "-c", code, *args], stdout=log, stderr=log, stdin=subprocess.DEVNULL
     )
