@@ -50,6 +50,7 @@ class FlightRecording:
                 mission_current=seq - 1 if seq is not None else 0,  # PX4 wire numbering
                 mission_total=len(self.mission.items),
                 mission_state=int(g.mission_state),
+                setpoint=g.setpoint,
             )
         )
         self._feed(self.telemetry.tick(t, t), t)

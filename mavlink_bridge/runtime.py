@@ -61,6 +61,7 @@ from uautopilot.navigator import (
 )
 from uautopilot.quadrotor.cascade import CascadeGains, QuadrotorCascade
 from uautopilot.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
+from uautopilot.setpoints import PositionSetpointNed
 
 #: PX4 SITL's default home (Zurich), the simulator's default too.
 DEFAULT_HOME = HomePosition(47.397742, 8.545594, 488.0)
@@ -335,6 +336,9 @@ class AutopilotRuntime:
             mission_total=len(mission.items) if mission is not None else 0,
             mission_state=int(g.mission_state if mission is not None else MissionState.NO_MISSION),
             failsafe=self.commander.failsafe,
+            setpoint=sp
+            if isinstance(sp := getattr(g, "setpoint", None), PositionSetpointNed)
+            else None,
         )
 
     def _log(self, time_usec: int, x, u, g) -> None:

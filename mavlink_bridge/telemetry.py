@@ -51,6 +51,7 @@ from mavlink_bridge.link import mavlink
 from mavlink_bridge.modes import FlightMode
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission import HomePosition, ned_to_geodetic
+from uautopilot.setpoints import PositionSetpointNed
 from uautopilot.validate import finite_array
 
 UINT16_MAX = 0xFFFF
@@ -130,6 +131,7 @@ class VehicleSnapshot:
     failsafe: a failsafe is active (``Commander.failsafe``): MAV_STATE_CRITICAL.
     armable: the pre-arm checks pass now (SYS_STATUS PREARM_CHECK health bit).
     battery_voltage_v, battery_remaining_pct: see ``BatteryModel``; remaining -1 = unknown.
+    setpoint: the position setpoint being flown (POSITION_TARGET_LOCAL_NED), or None.
     """
 
     sim_time_s: float
@@ -147,6 +149,7 @@ class VehicleSnapshot:
     armable: bool = True
     battery_voltage_v: float = BatteryModel().voltage_v
     battery_remaining_pct: int = 100
+    setpoint: PositionSetpointNed | None = None
 
     def __post_init__(self) -> None:
         t = self.sim_time_s
@@ -483,6 +486,44 @@ def actuator_output_status(s: VehicleSnapshot):
     return mavlink.MAVLink_actuator_output_status_message(s.time_usec, 4, values)
 
 
+_TARGET_POSITION_VELOCITY_YAW = (
+    mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+
+
+def position_target_local_ned(s: VehicleSnapshot):
+    """What the vehicle is flying to (PX4 streams it too); None while no setpoint is flown."""
+    sp = s.setpoint
+    if sp is None:
+        return None
+    p = sp.position_ned
+    v = sp.velocity_ned if sp.velocity_ned is not None else (0.0, 0.0, 0.0)
+    mask = _TARGET_POSITION_VELOCITY_YAW
+    yaw = sp.yaw_rad
+    if yaw is None:
+        mask |= mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+        yaw = 0.0
+    return mavlink.MAVLink_position_target_local_ned_message(
+        s.time_boot_ms,
+        mavlink.MAV_FRAME_LOCAL_NED,
+        mask,
+        float(p[0]),
+        float(p[1]),
+        float(p[2]),
+        float(v[0]),
+        float(v[1]),
+        float(v[2]),
+        0.0,
+        0.0,
+        0.0,
+        float(yaw),
+        0.0,
+    )
+
+
 def mission_current(s: VehicleSnapshot):
     total = UINT16_MAX if s.mission_state == MissionState.NO_MISSION else int(s.mission_total)
     return mavlink.MAVLink_mission_current_message(
@@ -508,6 +549,7 @@ BUILDERS: Mapping[int, Callable[[VehicleSnapshot], object]] = {
     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: servo_output_raw,
     mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
+    mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
 }
 
 # Default rates, Hz of simulation time (close to PX4 SITL's "normal" stream on 14550).
@@ -526,6 +568,7 @@ DEFAULT_RATES_HZ: Mapping[int, float] = {
     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 2.0,
     mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 10.0,
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 10.0,
 }
 
 # Sent at once when their content changes (besides their periodic rate).
@@ -662,7 +705,9 @@ class Telemetry:
                 if message_id == hb_id:
                     heartbeat_sent = True
                 else:
-                    out.append(BUILDERS[message_id](self._snapshot))
+                    msg = BUILDERS[message_id](self._snapshot)
+                    if msg is not None:  # a stream with nothing to say now (no setpoint)
+                        out.append(msg)
                     self._sent_keys[message_id] = _change_key(message_id, self._snapshot)
             self._earliest_due = self._next_due()
         elif now_sim is not None:
@@ -774,4 +819,7 @@ class Telemetry:
             return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, []
         if message_id in _ON_CHANGE:
             self._sent_keys[message_id] = _change_key(message_id, self._snapshot)
-        return mavlink.MAV_RESULT_ACCEPTED, [builder(self._snapshot)]
+        msg = builder(self._snapshot)
+        if msg is None:  # nothing to report now (no setpoint is being flown)
+            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, []
+        return mavlink.MAV_RESULT_ACCEPTED, [msg]

@@ -76,3 +76,11 @@ def test_sitl_rrd_has_the_same_dashboard_entities(fly_rrd, tmp_path):
     _, down_fly = _scalars(fly_rrd, d.position_path("down"))
     _, down_sitl = _scalars(sitl, d.position_path("down"))
     assert down_sitl.min() == pytest.approx(down_fly.min(), abs=0.05)
+    # the setpoint the autopilot flies comes over MAVLink (POSITION_TARGET_LOCAL_NED)
+    t_sp, down_sp = _scalars(sitl, d.position_path("down", "setpoint"))
+    assert len(t_sp) > 50 and down_sp.min() == pytest.approx(-5.0, abs=1e-3)
+
+
+def test_fly_rrd_has_the_setpoint_series(fly_rrd):
+    _, down_sp = _scalars(fly_rrd, d.position_path("down", "setpoint"))
+    assert down_sp.min() == pytest.approx(-5.0, abs=1e-3)

@@ -358,7 +358,9 @@ def test_extreme_values_still_pack():
     state = np.array([4e4, -4e4, -9e3, 900.0, -900.0, 900.0, 3.0, -1.5, -3.14, 50.0, -50.0, 50.0])
     s = snapshot(5000.0, state, u_v2=np.array([-5.0, 0.0, 150.0, 100.0]))
     for builder in tm.BUILDERS.values():
-        on_wire(builder(s))
+        msg = builder(s)
+        if msg is not None:  # POSITION_TARGET_LOCAL_NED: nothing without a setpoint
+            on_wire(msg)
     assert on_wire(tm.global_position_int(s)).vx == 32767
     servo = on_wire(tm.servo_output_raw(s))
     assert (servo.servo1_raw, servo.servo3_raw) == (1000, 2000)
@@ -401,3 +403,18 @@ def test_statustext_non_ascii_and_very_long():
     msgs = tm.statustext(mavlink.MAV_SEVERITY_INFO, "y" * 5000)
     assert len(msgs) == tm.STATUSTEXT_MAX_CHUNKS
     assert on_wire(msgs[-1]).text.endswith("...")
+
+
+def test_position_target_streams_only_while_a_setpoint_is_flown():
+    from dataclasses import replace
+
+    from uautopilot.setpoints import PositionSetpointNed
+
+    s = snapshot(12.5, np.zeros(12))
+    assert tm.position_target_local_ned(s) is None
+    sp = PositionSetpointNed([3.0, -4.0, -10.0], velocity_ned=[1.0, 0.0, 0.0], yaw_rad=0.5)
+    msg = on_wire(tm.position_target_local_ned(replace(s, setpoint=sp)))
+    assert (msg.x, msg.y, msg.z, msg.vx, msg.yaw) == pytest.approx((3.0, -4.0, -10.0, 1.0, 0.5))
+    assert msg.time_boot_ms == 12500 and msg.coordinate_frame == mavlink.MAV_FRAME_LOCAL_NED
+    assert not msg.type_mask & mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+    assert msg.type_mask & mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
