@@ -10,6 +10,7 @@ arrives to the pieces and sends what they return to every ground station.
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from collections.abc import Sequence
 
@@ -17,6 +18,8 @@ from mavlink_bridge.link import Link, LinkError
 
 #: PX4 SITL's outputs: ground station (QGroundControl, MAVProxy) and offboard API (MAVSDK).
 DEFAULT_GCS_URLS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
+#: wall time between two looks at the ground-station sockets (lockstep runs ~20 steps a ms)
+RECEIVE_INTERVAL_S = 0.001
 
 
 class GroundStationEndpoint:
@@ -25,11 +28,21 @@ class GroundStationEndpoint:
     pieces: objects with ``HANDLES``, ``handle(msg, peer, now_wall) -> list`` and
     ``tick(now_sim, now_wall) -> list``. A message type handled by several pieces (HEARTBEAT:
     the failsafe watches it) goes to each of them.
+    receive_interval_s: ``poll`` reads the sockets at most this often in wall time (and again
+    at once while messages keep coming); the pieces tick at every poll.
     """
 
-    def __init__(self, links: Sequence[Link], pieces: Sequence[object]):
+    def __init__(
+        self,
+        links: Sequence[Link],
+        pieces: Sequence[object],
+        receive_interval_s: float = RECEIVE_INTERVAL_S,
+    ):
         self.links = list(links)
         self.pieces = list(pieces)
+        self.receive_interval_s = float(receive_interval_s)
+        self._last_receive_wall = -math.inf
+        self._receiving = False  # the last look found messages: look again at the next poll
         self._routes: dict[str, list] = defaultdict(list)
         for piece in self.pieces:
             for name in piece.HANDLES:
@@ -59,17 +72,24 @@ class GroundStationEndpoint:
         return cls(links, pieces)
 
     def poll(self, now_sim: float | None, now_wall: float) -> None:
-        """Receive what has arrived (without waiting), answer it, send what is due."""
+        """Receive what has arrived (without waiting; at most every ``receive_interval_s`` of
+        wall time: lockstep polls every step, thousands of times a second, while ground
+        stations resend after ~0.5 s), answer it, send what is due."""
         out: list = []
-        for link in self.links:
-            for rx in link.recv(0.0):
-                self.received += 1
-                targets = self._routes.get(rx.msg.get_type())
-                if not targets:
-                    self.unrouted += 1
-                    continue
-                for piece in targets:
-                    out.extend(piece.handle(rx.msg, rx.peer, now_wall))
+        if self._receiving or now_wall - self._last_receive_wall >= self.receive_interval_s:
+            self._last_receive_wall = now_wall
+            got = 0
+            for link in self.links:
+                for rx in link.recv(0.0):
+                    got += 1
+                    targets = self._routes.get(rx.msg.get_type())
+                    if not targets:
+                        self.unrouted += 1
+                        continue
+                    for piece in targets:
+                        out.extend(piece.handle(rx.msg, rx.peer, now_wall))
+            self.received += got
+            self._receiving = got > 0
         for piece in self.pieces:
             out.extend(piece.tick(now_sim, now_wall))
         self.send(out)

@@ -417,6 +417,8 @@ class ParameterTable:
     def tick(self, now_sim: float, now_wall: float, budget: int | None = None) -> list:
         """Stream up to ``budget`` (default values_per_tick) PARAM_VALUEs of a list request."""
         del now_sim, now_wall
+        if not self._stream:
+            return []  # the common case, every control step: nothing being listed
         n = self.values_per_tick if budget is None else max(int(budget), 0)
         batch, self._stream = self._stream[:n], self._stream[n:]
         return [self.param_value_msg(i) for i in batch]
