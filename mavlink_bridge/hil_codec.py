@@ -698,6 +698,30 @@ def decode_state(odometry_msg) -> np.ndarray:
     return _state_from_odometry_fields(_to_float32(f, "ODOMETRY"), child)
 
 
+#: ODOMETRY on the wire: time_usec (uint64), then x y z, q[4], vx vy vz and the three rates as
+#: float32, the two 21-float covariances, then frame_id and child_frame_id (uint8)
+_ODOMETRY_HEAD = struct.Struct("<Q13f")
+_ODOMETRY_FRAME_IDS_AT = 8 + 4 * (13 + 42)
+
+
+def decode_state_payload(payload: bytes) -> np.ndarray | None:
+    """``decode_state`` straight from ODOMETRY's payload (its full wire size, a MAVLink 2
+    payload padded back with the zeros it stripped), without building the message: the same
+    state, bit for bit (the fields are float32 on the wire already). None when the message
+    is not one ``decode_state`` accepts (unsupported frames, NaN/Inf): call it on the decoded
+    message for the error that names the field."""
+    f = _ODOMETRY_HEAD.unpack_from(payload)[1:]
+    frame_id = payload[_ODOMETRY_FRAME_IDS_AT]
+    child = payload[_ODOMETRY_FRAME_IDS_AT + 1]
+    if (
+        frame_id != mavlink.MAV_FRAME_LOCAL_NED
+        or child not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD)
+        or not math.isfinite(sum(f))
+    ):
+        return None
+    return _state_from_odometry_fields(f, child)
+
+
 def measure(state) -> np.ndarray:
     """Exactly (bit for bit) what ``decode_state`` returns for the ODOMETRY sent for ``state``:
     float32 position, velocity and rates, attitude from the float32 quaternion (wrapped)."""

@@ -54,6 +54,16 @@ _U64 = struct.Struct("<Q")
 _MAX_NAMED = 32  # NAMED_VALUE_FLOAT frames kept between two states (the newest)
 
 
+_ODOMETRY_SIZE = mavlink.MAVLink_odometry_message.unpacker.size
+
+
+def _payload(raw: bytes, size: int) -> bytes:
+    """The payload of a checked frame at its full size (MAVLink 2 strips trailing zeros)."""
+    start = 10 if raw[0] == 0xFD else 6
+    payload = raw[start : start + raw[1]]
+    return payload if len(payload) >= size else payload.ljust(size, b"\x00")
+
+
 def _peek(raw: bytes) -> tuple[int, int]:
     """(message id, time_usec) of a checked frame of one of the step messages."""
     if raw[0] == 0xFD:  # MAVLink 2: 10-byte header, trailing zeros of the payload stripped
@@ -275,11 +285,15 @@ class SimulatorLink:
             self._step_frames[msgid] = (t, raw)  # decoded only if the step's reader asks
             return None
         try:
-            msg = decode_frame(raw)
-            if msgid == mavlink.MAVLINK_MSG_ID_ODOMETRY:
-                state = hil_codec.decode_state(msg)
-            else:
-                state = hil_codec.decode_state_from_hil_state(msg, self.home)
+            state = None
+            if msgid == mavlink.MAVLINK_MSG_ID_ODOMETRY:  # the common case: from the bytes
+                state = hil_codec.decode_state_payload(_payload(raw, _ODOMETRY_SIZE))
+            if state is None:
+                msg = decode_frame(raw)
+                if msgid == mavlink.MAVLINK_MSG_ID_ODOMETRY:
+                    state = hil_codec.decode_state(msg)  # raises, naming the field
+                else:
+                    state = hil_codec.decode_state_from_hil_state(msg, self.home)
         except InvalidInputError as exc:
             raise SimulatorLinkError(
                 f"{self.name} sent an unusable state at time_usec {t}: {exc}", "bad_state"

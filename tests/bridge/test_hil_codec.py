@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from mavlink_bridge import hil_codec as hc
 from mavlink_bridge.hil_codec import mavlink
+from mavlink_bridge.link import decode_frame
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission import HomePosition, geodetic_to_ned, ned_to_geodetic
 
@@ -397,3 +398,31 @@ def test_one_step_encoder_gives_the_single_encoders_messages_field_for_field():
         hc.encode_state_messages(0, np.zeros(12), HOME, fields_updated=1 << 20)
     with pytest.raises(InvalidInputError, match="NaN or Inf"):
         hc.encode_state_messages(0, np.full(12, math.nan), HOME)
+
+
+def test_state_from_the_odometry_payload_equals_decode_state_bit_for_bit():
+    """The simulator link decodes ODOMETRY's bytes directly (decode_state_payload): the same
+    state as decode_state of the decoded message, and None exactly where decode_state refuses."""
+    assert mavlink.MAVLink_odometry_message.unpacker.format.startswith("<Qfff4fffffff21f21fBB")
+    size = mavlink.MAVLink_odometry_message.unpacker.size
+    mav = mavlink.MAVLink(None, 1, 200)
+
+    def payload(msg):
+        raw = msg.pack(mav)
+        return raw[10 : 10 + raw[1]].ljust(size, b"\x00")  # MAVLink 2 strips trailing zeros
+
+    for x in _random_states(50, seed=21):
+        msg = hc.encode_odometry(123456, x)
+        assert hc.decode_state_payload(payload(msg)).tobytes() == hc.decode_state(msg).tobytes()
+        msg.child_frame_id = mavlink.MAV_FRAME_BODY_FRD
+        want = hc.decode_state(decode_frame(msg.pack(mav)))
+        assert hc.decode_state_payload(payload(msg)).tobytes() == want.tobytes()
+    zero = hc.encode_odometry(0, np.zeros(12))
+    zero.quality = 0  # the payload ends in zeros: stripped on the wire, padded back
+    assert hc.decode_state_payload(payload(zero)).tobytes() == hc.decode_state(zero).tobytes()
+    for field, value in (("frame_id", 8), ("child_frame_id", 3), ("vy", math.nan)):
+        bad = hc.encode_odometry(0, np.zeros(12))
+        setattr(bad, field, value)
+        assert hc.decode_state_payload(payload(bad)) is None
+        with pytest.raises(InvalidInputError):
+            hc.decode_state(decode_frame(bad.pack(mav)))
