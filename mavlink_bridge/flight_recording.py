@@ -13,9 +13,11 @@ from __future__ import annotations
 from mavlink_bridge.dashboard import ControllerLog, Dashboard, DashboardOptions, new_recording
 from mavlink_bridge.link import decode_frame, mavlink
 from mavlink_bridge.modes import FlightMode
+from mavlink_bridge.runtime import _cascade_target
 from mavlink_bridge.telemetry import Telemetry, VehicleSnapshot
 from uautopilot.mission import Mission
 from uautopilot.navigator import ItemReached
+from uautopilot.quadrotor.cascade import QuadrotorCascade
 
 
 class FlightRecording:
@@ -38,6 +40,7 @@ class FlightRecording:
         """After the controller's step at sim time ``t``: state (12,), command u (4,) V^2,
         the guidance output ``g`` and the controller (its ``last`` when it flew)."""
         seq = g.mission_seq
+        flying = g.armed and g.setpoint is not None and isinstance(controller, QuadrotorCascade)
         self.telemetry.update(
             VehicleSnapshot(
                 sim_time_s=t,
@@ -51,6 +54,7 @@ class FlightRecording:
                 mission_total=len(self.mission.items),
                 mission_state=int(g.mission_state),
                 setpoint=g.setpoint,
+                attitude_target=_cascade_target(controller) if flying else None,
             )
         )
         self._feed(self.telemetry.tick(t, t), t)
@@ -62,7 +66,7 @@ class FlightRecording:
             ],
             t,
         )
-        if g.armed and g.setpoint is not None and getattr(controller, "last", None) is not None:
+        if flying:
             self.controller_log.log(t, controller.last, state, dt)
 
     def close(self):

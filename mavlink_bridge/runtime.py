@@ -159,12 +159,28 @@ class QuadrotorStack:
     def snapshot_u(self, u: np.ndarray) -> np.ndarray:
         return u
 
+    def attitude_target(self):
+        """For ATTITUDE_TARGET: a callable reading the cascade's desired attitude and rates of
+        its last step (built only when telemetry sends it), or None when not flying."""
+        return _cascade_target(self.controller) if self._flying else None
+
     def send_actuators(self, sim: SimulatorLink, u: np.ndarray, time_usec: int, armed: bool):
         sim.send_actuators(u, time_usec, armed)
 
     def record_row(self, g, x: np.ndarray) -> tuple:
         sp = g.setpoint.position_ned if g.setpoint is not None else x[:3]
         return sp, g.phase == NavPhase.CRUISE, self._flying and self.controller.last_saturated
+
+
+def _cascade_target(controller: QuadrotorCascade):
+    def read() -> tuple[float, ...]:
+        last = controller.last
+        return (
+            *(float(v) for v in last.attitude_desired[0]),
+            *(float(v) for v in last.rate_desired[0]),
+        )
+
+    return read
 
 
 class _Vehicle:
@@ -338,6 +354,9 @@ class AutopilotRuntime:
             failsafe=self.commander.failsafe,
             setpoint=sp
             if isinstance(sp := getattr(g, "setpoint", None), PositionSetpointNed)
+            else None,
+            attitude_target=target()
+            if (target := getattr(self.stack, "attitude_target", None))
             else None,
         )
 

@@ -132,6 +132,8 @@ class VehicleSnapshot:
     armable: the pre-arm checks pass now (SYS_STATUS PREARM_CHECK health bit).
     battery_voltage_v, battery_remaining_pct: see ``BatteryModel``; remaining -1 = unknown.
     setpoint: the position setpoint being flown (POSITION_TARGET_LOCAL_NED), or None.
+    attitude_target: a callable giving the controller's desired (roll, pitch, yaw, p, q, r) in
+        rad and rad/s (ATTITUDE_TARGET), or None; called only when the message is due.
     """
 
     sim_time_s: float
@@ -150,6 +152,7 @@ class VehicleSnapshot:
     battery_voltage_v: float = BatteryModel().voltage_v
     battery_remaining_pct: int = 100
     setpoint: PositionSetpointNed | None = None
+    attitude_target: Callable[[], tuple[float, ...]] | None = None
 
     def __post_init__(self) -> None:
         t = self.sim_time_s
@@ -524,6 +527,22 @@ def position_target_local_ned(s: VehicleSnapshot):
     )
 
 
+def attitude_target(s: VehicleSnapshot):
+    """The controller's desired attitude and body rates; None while nothing is being flown."""
+    if s.attitude_target is None:
+        return None
+    roll, pitch, yaw, p, q, r = s.attitude_target()
+    return mavlink.MAVLink_attitude_target_message(
+        s.time_boot_ms,
+        mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE,
+        euler_to_quaternion(roll, pitch, yaw),
+        float(p),
+        float(q),
+        float(r),
+        0.0,
+    )
+
+
 def mission_current(s: VehicleSnapshot):
     total = UINT16_MAX if s.mission_state == MissionState.NO_MISSION else int(s.mission_total)
     return mavlink.MAVLink_mission_current_message(
@@ -550,6 +569,7 @@ BUILDERS: Mapping[int, Callable[[VehicleSnapshot], object]] = {
     mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
 }
 
 # Default rates, Hz of simulation time (close to PX4 SITL's "normal" stream on 14550).
@@ -569,6 +589,7 @@ DEFAULT_RATES_HZ: Mapping[int, float] = {
     mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 10.0,
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 10.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
 }
 
 # Sent at once when their content changes (besides their periodic rate).

@@ -259,11 +259,12 @@ def test_sitl_events_tell_the_flight_in_order(flight):
         expected.append("disarmed")
     positions = [texts.index(e) for e in expected]
     assert positions == sorted(positions), texts
-    # our autopilot streams its setpoint (POSITION_TARGET_LOCAL_NED), not ATTITUDE_TARGET yet
-    assert any(t.startswith("this stream lacks: desired attitude") for t in texts), texts
+    # our autopilot streams its setpoint and desired attitude/rates: nothing of them is lacking
+    assert not any(t.startswith("this stream lacks: setpoint") for t in texts), texts
+    assert not any("desired attitude" in t for t in texts if "lacks" in t), texts
     assert not any("link lost" in t for t in texts)
     report = flight["report"]
-    assert not report.lacks("setpoint") and report.lacks("desired attitude and rates")
+    assert not report.lacks("setpoint") and not report.lacks("desired attitude and rates")
     assert not report.lacks("home") and not report.lacks("mission")
     assert report.other_systems == (255,)  # the ground station, ignored
 
@@ -318,8 +319,7 @@ def test_cli_replays_a_tlog_and_names_what_it_lacks(flight, capsys):
     )
     printed = capsys.readouterr().out
     assert "vehicle system 1 (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4)" in printed
-    assert "lacks desired attitude and rates (needs ATTITUDE_TARGET)" in printed
-    assert "lacks setpoint" not in printed
+    assert "lacks desired attitude" not in printed and "lacks setpoint" not in printed
     assert d.read_recording(out).keys() == flight["data"].keys()
 
 

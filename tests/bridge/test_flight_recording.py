@@ -79,6 +79,9 @@ def test_sitl_rrd_has_the_same_dashboard_entities(fly_rrd, tmp_path):
     # the setpoint the autopilot flies comes over MAVLink (POSITION_TARGET_LOCAL_NED)
     t_sp, down_sp = _scalars(sitl, d.position_path("down", "setpoint"))
     assert len(t_sp) > 50 and down_sp.min() == pytest.approx(-5.0, abs=1e-3)
+    # and the controller's desired attitude and rates (ATTITUDE_TARGET)
+    t_roll, roll_d = _scalars(sitl, d.attitude_path("roll_deg", "desired"))
+    assert len(t_roll) > 50 and np.all(np.abs(roll_d) < 45.0)
 
 
 def test_fly_rrd_has_the_setpoint_series(fly_rrd):

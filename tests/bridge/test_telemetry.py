@@ -418,3 +418,22 @@ def test_position_target_streams_only_while_a_setpoint_is_flown():
     assert msg.time_boot_ms == 12500 and msg.coordinate_frame == mavlink.MAV_FRAME_LOCAL_NED
     assert not msg.type_mask & mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
     assert msg.type_mask & mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+
+
+def test_attitude_target_reads_the_controller_only_when_due():
+    from dataclasses import replace
+
+    calls = []
+
+    def target():
+        calls.append(1)
+        return (0.1, -0.2, 1.5, 0.01, 0.02, -0.03)
+
+    s = replace(snapshot(2.0, np.zeros(12)), attitude_target=target)
+    msg = on_wire(tm.attitude_target(s))
+    roll, pitch, yaw = Rotation.from_quat([*msg.q[1:], msg.q[0]]).as_euler("ZYX")[::-1]
+    assert (roll, pitch, yaw) == pytest.approx((0.1, -0.2, 1.5))
+    assert (msg.body_roll_rate, msg.body_yaw_rate) == pytest.approx((0.01, -0.03))
+    assert msg.type_mask == mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+    assert len(calls) == 1
+    assert tm.attitude_target(snapshot(2.0, np.zeros(12))) is None
