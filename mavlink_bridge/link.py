@@ -459,8 +459,9 @@ class FrameParser:
         extra = _CRC_EXTRA.get(msgid)
         if extra is None:
             return UNKNOWN_ID, total
-        with memoryview(buf) as view:
-            crc = _mcrf4xx(extra, _mcrf4xx(view[i + 1 : crc_at], 0xFFFF))
+        # a slice (< 280 bytes) costs half a memoryview's context (and keeps no export on the
+        # stream's bytearray)
+        crc = _mcrf4xx(extra, _mcrf4xx(buf[i + 1 : crc_at], 0xFFFF))
         if crc != buf[crc_at] | (buf[crc_at + 1] << 8):
             return BAD_CRC, total
         return GOOD, total
