@@ -87,6 +87,7 @@ class RuntimeConfig:
     navigator: NavigatorParams = field(default_factory=NavigatorParams)
     tlog_path: str | None = None
     record_path: str | None = None
+    rrd_path: str | None = None  # rerun recording of the controller's internals (quadrotor)
     duration_s: float | None = None
     #: test option: drop this fraction of the ground-station frames each way (seeded)
     gcs_loss: float = 0.0
@@ -222,6 +223,14 @@ class AutopilotRuntime:
         )
         self._apply_params(self.params.take_changes())
         self._tlog = TlogWriter(cfg.tlog_path) if cfg.tlog_path else None
+        self._controller_log = None
+        if cfg.rrd_path is not None and cfg.vehicle == "quadrotor":
+            from mavlink_bridge.dashboard import ControllerLog, blueprint, new_recording
+
+            self._controller_rec = new_recording("uautopilot_controller")
+            self._controller_rec.save(cfg.rrd_path)
+            self._controller_rec.send_blueprint(blueprint(controller=True), make_active=True)
+            self._controller_log = ControllerLog(self._controller_rec)
         self.endpoint = GroundStationEndpoint.open(
             cfg.gcs_urls,
             [
@@ -361,6 +370,8 @@ class AutopilotRuntime:
         )
 
     def _log(self, time_usec: int, x, u, g) -> None:
+        if self._controller_log is not None and getattr(self.stack, "_flying", False):
+            self._controller_log.log(time_usec * 1e-6, self.stack.controller.last, x, self.dt)
         if self.config.record_path is None:
             return
         r = self._record
@@ -384,6 +395,9 @@ class AutopilotRuntime:
                 reached=np.array(self.reached, dtype=int),
                 reached_usec=np.array(self.reached_usec, dtype=np.int64),
             )
+        if self._controller_log is not None:
+            self._controller_log.flush()
+            self._controller_rec.flush()
         self.sim.close()
         self.endpoint.close()
         if self._tlog is not None:
@@ -445,6 +459,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE.npz",
         help="write the per-step record (state, command, setpoint) at the end",
     )
+    p.add_argument(
+        "--rrd",
+        default=None,
+        metavar="FILE.rrd",
+        help="record the U-state-space controller's internals each step for rerun (quadrotor)",
+    )
     p.add_argument("--duration", type=float, default=None, help="stop after this sim time (s)")
     return p
 
@@ -474,6 +494,7 @@ def main(argv: list[str] | None = None) -> int:
             sim_timeout_s=args.timeout,
             tlog_path=args.tlog,
             record_path=args.record,
+            rrd_path=args.rrd,
             duration_s=args.duration,
         )
         runtime = AutopilotRuntime(config)

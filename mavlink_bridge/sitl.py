@@ -136,6 +136,7 @@ def fly_sitl(
     speed_factor: float | None = None,
     timeout_s: float | None = None,
     tlog_path: str | None = None,
+    controller_rrd_path: str | None = None,
     log=None,
     vehicle: str = "quadrotor",
     height_m: float = 3048.0,
@@ -183,6 +184,8 @@ def fly_sitl(
             ap_args += ["--vehicle", "f16"]
         if tlog_path:
             ap_args += ["--tlog", tlog_path]
+        if controller_rrd_path:
+            ap_args += ["--rrd", controller_rrd_path]
         gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", vehicle_name="autopilot")
         with _stop_on_sigterm():
             cpu = lockstep_cpu() if one_cpu and speed_factor is None else None

@@ -170,6 +170,9 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
             speed_factor=args.speed_factor,
             timeout_s=args.timeout,
             tlog_path=tlog,
+            controller_rrd_path=str(Path(args.rrd).with_suffix(".controller.rrd"))
+            if args.rrd
+            else None,
             log=log,
             vehicle=args.vehicle,
         )
@@ -325,7 +328,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="FILE.rrd",
         help="record the flight for rerun (from its .tlog: kept beside FILE.rrd "
-        "unless --tlog names another)",
+        "unless --tlog names another); the autopilot writes the controller's internals to "
+        "FILE.controller.rrd",
     )
     sitl.add_argument("--verbose", action="store_true", help="show the processes' output")
     sitl.add_argument(

@@ -82,6 +82,11 @@ def test_sitl_rrd_has_the_same_dashboard_entities(fly_rrd, tmp_path):
     # and the controller's desired attitude and rates (ATTITUDE_TARGET)
     t_roll, roll_d = _scalars(sitl, d.attitude_path("roll_deg", "desired"))
     assert len(t_roll) > 50 and np.all(np.abs(roll_d) < 45.0)
+    # the autopilot process logged its controller's internals every flying step (250 Hz)
+    ctrl = d.read_recording(tmp_path / "sitl.controller.rrd")
+    t_q, _ = _scalars(ctrl, "controller/rates/q_deg_s/desired_next")
+    assert len(t_q) == pytest.approx(250 * (t_q[-1] - t_q[0]), rel=0.02)
+    assert {p for p in fly_rrd if p.startswith("controller/")} <= set(ctrl)
 
 
 def test_fly_rrd_has_the_setpoint_series(fly_rrd):
