@@ -291,6 +291,10 @@ class F16Stack:
             target_ned=out.target_ned,
         )
 
+    def alpha_deg(self, x: np.ndarray) -> float:
+        """Angle of attack for telemetry (NAMED_VALUE_FLOAT "alpha"), degrees."""
+        return math.degrees(float(x[S.ALPHA]))
+
     def snapshot_u(self, u: np.ndarray) -> np.ndarray:
         """The four 'motor' values of the telemetry snapshot: the throttle (0..100 %) on each,
         so VFR_HUD's throttle is the F-16's."""

@@ -367,6 +367,7 @@ class AutopilotRuntime:
             attitude_target=target()
             if (target := getattr(self.stack, "attitude_target", None))
             else None,
+            alpha_deg=alpha(x) if (alpha := getattr(self.stack, "alpha_deg", None)) else None,
         )
 
     def _log(self, time_usec: int, x, u, g) -> None:

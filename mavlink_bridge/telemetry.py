@@ -134,6 +134,8 @@ class VehicleSnapshot:
     setpoint: the position setpoint being flown (POSITION_TARGET_LOCAL_NED), or None.
     attitude_target: a callable giving the controller's desired (roll, pitch, yaw, p, q, r) in
         rad and rad/s (ATTITUDE_TARGET), or None; called only when the message is due.
+    alpha_deg: angle of attack for a fixed wing (NAMED_VALUE_FLOAT "alpha", degrees: the common
+        dialect has no angle-of-attack message), or None.
     """
 
     sim_time_s: float
@@ -153,6 +155,7 @@ class VehicleSnapshot:
     battery_remaining_pct: int = 100
     setpoint: PositionSetpointNed | None = None
     attitude_target: Callable[[], tuple[float, ...]] | None = None
+    alpha_deg: float | None = None
 
     def __post_init__(self) -> None:
         t = self.sim_time_s
@@ -543,6 +546,13 @@ def attitude_target(s: VehicleSnapshot):
     )
 
 
+def named_value_alpha(s: VehicleSnapshot):
+    """NAMED_VALUE_FLOAT "alpha" (degrees) for a fixed wing; None for a multicopter."""
+    if s.alpha_deg is None:
+        return None
+    return mavlink.MAVLink_named_value_float_message(s.time_boot_ms, b"alpha", float(s.alpha_deg))
+
+
 def mission_current(s: VehicleSnapshot):
     total = UINT16_MAX if s.mission_state == MissionState.NO_MISSION else int(s.mission_total)
     return mavlink.MAVLink_mission_current_message(
@@ -570,6 +580,7 @@ BUILDERS: Mapping[int, Callable[[VehicleSnapshot], object]] = {
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
+    mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: named_value_alpha,
 }
 
 # Default rates, Hz of simulation time (close to PX4 SITL's "normal" stream on 14550).
@@ -590,6 +601,7 @@ DEFAULT_RATES_HZ: Mapping[int, float] = {
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 10.0,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
+    mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 10.0,
 }
 
 # Sent at once when their content changes (besides their periodic rate).

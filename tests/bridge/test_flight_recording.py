@@ -92,3 +92,34 @@ def test_sitl_rrd_has_the_same_dashboard_entities(fly_rrd, tmp_path):
 def test_fly_rrd_has_the_setpoint_series(fly_rrd):
     _, down_sp = _scalars(fly_rrd, d.position_path("down", "setpoint"))
     assert down_sp.min() == pytest.approx(-5.0, abs=1e-3)
+
+
+@pytest.mark.slow
+def test_sitl_f16_rrd_has_the_fixed_wing_series(tmp_path):
+    path = tmp_path / "f16.rrd"
+    mission = MISSION.parent / "f16_edwards_box.plan"
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "uautopilot",
+            "sitl",
+            "--vehicle",
+            "f16",
+            str(mission),
+            "--rrd",
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert out.returncode == 0, out.stderr
+    data = d.read_recording(path)
+    for name in ("airspeed", "altitude_amsl", "throttle_pct", "alpha_deg"):
+        assert f"plots/flight/{name}" in data, name
+    t, alpha = _scalars(data, "plots/flight/alpha_deg")
+    assert len(alpha) == pytest.approx(10 * (t[-1] - t[0]), rel=0.05)  # 10 Hz on vehicle time
+    assert 0.0 < alpha.max() <= 15.0
+    _, bank = _scalars(data, d.attitude_path("roll_deg"))
+    assert 20.0 < np.abs(bank).max() <= 61.0  # it turned at the corners, within 60 deg

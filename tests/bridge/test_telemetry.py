@@ -437,3 +437,13 @@ def test_attitude_target_reads_the_controller_only_when_due():
     assert msg.type_mask == mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
     assert len(calls) == 1
     assert tm.attitude_target(snapshot(2.0, np.zeros(12))) is None
+
+
+def test_alpha_goes_out_as_named_value_float_for_a_fixed_wing():
+    from dataclasses import replace
+
+    s = snapshot(3.0, np.zeros(12))
+    assert tm.named_value_alpha(s) is None
+    msg = on_wire(tm.named_value_alpha(replace(s, alpha_deg=4.25)))
+    assert msg.name.rstrip("\x00") == "alpha" and msg.value == pytest.approx(4.25)
+    assert msg.time_boot_ms == 3000
