@@ -20,7 +20,10 @@ fast wrong flight cannot show up as a win.
 
 The machine is shared: run it when it is quiet, and compare figures of the same session.
 
-Run: .venv/bin/python bench/bench_sitl.py [--runs 3]
+By default the two processes run on one CPU, as ``uautopilot sitl`` runs them
+(``mavlink_bridge.sitl.lockstep_cpu``); ``--spread`` leaves their placement to the OS.
+
+Run: .venv/bin/python bench/bench_sitl.py [--runs 3] [--spread]
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from mavlink_bridge.gcs_client import VehicleError
 from mavlink_bridge.mission_files import load_mission
 from mavlink_bridge.sitl import fly_sitl
 from sim.flight import fly_mission
@@ -73,10 +77,15 @@ def compared(summary) -> dict:
     return {k: v for k, v in dataclasses.asdict(summary).items() if k not in WALL_DEPENDENT}
 
 
-def sitl_run(mission, reference: dict) -> SitlRun:
+def sitl_run(mission, reference: dict, one_cpu: bool = True) -> SitlRun:
     with tempfile.TemporaryFile("w+") as log:
         t0 = time.perf_counter()
-        result = fly_sitl(mission, log=log)
+        try:
+            result = fly_sitl(mission, log=log, one_cpu=one_cpu)
+        except VehicleError as exc:
+            log.seek(0)
+            text = log.read()
+            raise SystemExit(f"the SITL flight failed: {exc}; the processes said:\n{text}") from exc
         wall = time.perf_counter() - t0
         log.seek(0)
         text = log.read()
@@ -113,6 +122,11 @@ def fly_factor(mission, runs: int) -> tuple[float, dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="SITL flights (>= 3)")
+    parser.add_argument(
+        "--spread",
+        action="store_true",
+        help="let the OS place the two processes (default: both on one CPU, as uautopilot sitl)",
+    )
     args = parser.parse_args()
     if args.runs < 3:
         parser.error("--runs must be >= 3 (the median of at least three flights)")
@@ -120,7 +134,7 @@ def main() -> None:
     fly_rtf, reference = fly_factor(mission, 3)
     runs = []
     for i in range(args.runs):
-        run = sitl_run(mission, reference)
+        run = sitl_run(mission, reference, one_cpu=not args.spread)
         runs.append(run)
         print(
             f"  run {i + 1}: lockstep loop {run.loop_steps} steps in {run.loop_wall_s:.2f} s "
@@ -131,7 +145,11 @@ def main() -> None:
     factor = statistics.median(r.loop_factor for r in runs)
     rate = statistics.median(r.loop_rate for r in runs)
     call = statistics.median(r.call_factor for r in runs)
-    print(f"medians over {args.runs} SITL flights of {BOX_MISSION.name} (250 Hz control):")
+    where = "placed by the OS" if args.spread else "both on one CPU"
+    print(
+        f"medians over {args.runs} SITL flights of {BOX_MISSION.name} (250 Hz control; "
+        f"the two processes {where}):"
+    )
     print(
         f"  lockstep SITL (2 processes): {factor:6.1f}x real time, {rate:7,.0f} steps/s; "
         f"target {TARGET_FACTOR:.0f}x ({TARGET_STEPS:,.0f} steps/s): "
