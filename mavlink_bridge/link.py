@@ -298,6 +298,23 @@ _DATAGRAMS_PER_RECV = 256
 #: udpin remembers this many peers (the most recently heard ones).
 MAX_UDP_PEERS = 16
 _SOCKET_BUFFER = 1 << 20
+#: frames sent together share UDP datagrams up to this size (below any path MTU)
+UDP_DATAGRAM_BYTES = 1400
+
+
+def _datagram_batches(frames: list[bytes], indices: list[int]) -> list[list[int]]:
+    """``indices`` of ``frames`` cut into runs whose frames fit one datagram together."""
+    batches: list[list[int]] = []
+    size = 0
+    for k in indices:
+        n = len(frames[k])
+        if batches and size + n <= UDP_DATAGRAM_BYTES:
+            batches[-1].append(k)
+            size += n
+        else:
+            batches.append([k])
+            size = n
+    return batches
 
 
 class LinkError(ConnectionError):
@@ -813,8 +830,9 @@ class Link:
 
     def send_many(self, msgs: Sequence[mavlink.MAVLink_message]) -> None:
         """Send several messages in order, as ``send`` would one by one, except that on TCP
-        they leave in one write (one segment: the peer wakes up once, not once per frame).
-        All are packed first, so a message that cannot be packed sends none of them."""
+        they leave in one write (one segment: the peer wakes up once, not once per frame) and
+        on UDP in as few datagrams as fit (``UDP_DATAGRAM_BYTES``). All are packed first, so
+        a message that cannot be packed sends none of them."""
         if self._closed:
             raise LinkError(f"link to {self.name} is closed; open a new one")
         seq = self._mav.seq
@@ -827,27 +845,7 @@ class Link:
         loss = self._loss
         tlog = self._tlog
         if self.kind == "udpin" or self.kind == "udpout":
-            destinations = self._udp_peers if self.kind == "udpin" else (self._target,)
-            sock = self._sock
-            for raw in frames:
-                if not destinations:
-                    stats.send_errors += 1
-                    continue
-                sent = False
-                for destination in destinations:
-                    if loss is not None and loss.drop():
-                        stats.dropped_by_loss += 1
-                        continue
-                    try:
-                        sock.sendto(raw, destination)
-                    except OSError:  # full buffer, unreachable: UDP loses it like the wire
-                        stats.send_errors += 1
-                        continue
-                    stats.frames_out += 1
-                    stats.bytes_out += len(raw)
-                    sent = True
-                if sent and tlog is not None:
-                    tlog.write(raw)
+            self._send_datagrams(frames)
             return
         if self._sock is None:
             if self._peer_closed_message is not None:
@@ -866,6 +864,43 @@ class Link:
             stats.bytes_out += len(raw)
             if tlog is not None:
                 tlog.write(raw)
+
+    def _send_datagrams(self, frames: list[bytes]) -> None:
+        """UDP: the frames to every destination, consecutive ones sharing datagrams of up to
+        ``UDP_DATAGRAM_BYTES`` (a telemetry burst costs one sendto and one wake-up of the ground
+        station, not one per message; every MAVLink parser, ours too, reads all the frames of
+        a datagram). The loss model still decides frame by frame, in the same order."""
+        stats = self.stats
+        loss = self._loss
+        destinations = list(self._udp_peers) if self.kind == "udpin" else [self._target]
+        if not destinations:
+            stats.send_errors += len(frames)  # udpin before any peer was heard
+            return
+        kept: list[list[int]] = [[] for _ in destinations]  # frame indices each one gets
+        for k in range(len(frames)):
+            for indices in kept:
+                if loss is not None and loss.drop():
+                    stats.dropped_by_loss += 1
+                else:
+                    indices.append(k)
+        sent = [False] * len(frames)
+        sock = self._sock
+        for destination, indices in zip(destinations, kept, strict=True):
+            for batch in _datagram_batches(frames, indices):
+                data = frames[batch[0]] if len(batch) == 1 else b"".join(frames[k] for k in batch)
+                try:
+                    sock.sendto(data, destination)
+                except OSError:  # full buffer, unreachable: UDP loses it like the wire
+                    stats.send_errors += len(batch)
+                    continue
+                stats.frames_out += len(batch)
+                stats.bytes_out += len(data)
+                for k in batch:
+                    sent[k] = True
+        if self._tlog is not None:
+            for raw, was_sent in zip(frames, sent, strict=True):
+                if was_sent:
+                    self._tlog.write(raw)
 
     def _pack(self, msg: mavlink.MAVLink_message) -> bytes:
         """The frame of ``msg`` with our ids and the next sequence number. Unlike

@@ -21,6 +21,7 @@ from mavlink_bridge.link import (
     GOOD,
     MAX_FRAME_LEN,
     MAX_UDP_PEERS,
+    UDP_DATAGRAM_BYTES,
     FrameParser,
     Link,
     LinkClosed,
@@ -259,6 +260,26 @@ def test_udpin_remembers_the_most_recent_peers_and_sends_to_all_of_them(udpin):
     finally:
         for sock in socks:
             sock.close()
+
+
+def test_udp_send_many_shares_datagrams_up_to_their_size(raw_udp):
+    link = Link.open(f"udpout:{LOCAL}:{raw_udp.getsockname()[1]}", system_id=1, component_id=1)
+    try:
+        raw_udp.settimeout(1.0)
+        link.send_many([heartbeat(k) for k in range(5)])
+        data = raw_udp.recv(65535)  # one datagram holds all five, in order
+        assert data == b"".join(packed(heartbeat(k), seq=k) for k in range(5))
+        assert [m.custom_mode for m, _ in FrameParser().parse_datagram(data)] == [0, 1, 2, 3, 4]
+        big = [mavlink.MAVLink_statustext_message(6, b"x" * 50, 0, 0) for _ in range(40)]
+        link.send_many(big)  # 40 x 64 bytes: cut into datagrams of at most 1,400 bytes
+        sizes = []
+        while sum(sizes) < 40 * len(packed(big[0])):
+            sizes.append(len(raw_udp.recv(65535)))
+        assert max(sizes) <= UDP_DATAGRAM_BYTES and len(sizes) == 2
+        assert link.stats.frames_out == 45 and link.stats.send_errors == 0
+        assert link.stats.bytes_out == len(data) + sum(sizes)
+    finally:
+        link.close()
 
 
 def test_udpin_with_no_peer_yet_counts_the_unsent_frame(udpin):
