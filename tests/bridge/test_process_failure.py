@@ -108,7 +108,9 @@ def test_a_stalled_process_is_named_by_the_other_after_its_timeout(tmp_path, sta
         err = procs.stderr(other)
         print(f"\nSIGSTOP {stalled}: {other} said so at {said} s, exited at {elapsed} s: {err}")
         # named once its timeout has passed (plus scheduling on this shared machine)
-        assert said is not None and timeout_s <= said < timeout_s + REPORT_LIMIT_S, err
+        # the waiting side's clock starts at its last message, up to one paced step (plus
+        # scheduling) before the stop: allow 50 ms before the nominal timeout
+        assert said is not None and timeout_s - 0.05 <= said < timeout_s + REPORT_LIMIT_S, err
         assert elapsed is not None
         assert procs.procs[other].returncode == 1
         if stalled == "sim":
