@@ -2,7 +2,8 @@
 
 Both have the project's controller signature, ``step(state, setpoint, dt) -> u`` (4 squared
 motor voltages, V^2) and ``reset()``, take the 12-state [x y z vx vy vz phi theta psi p q r]
-(NED / FRD, ZYX Euler angles) and a :class:`~uautopilot.setpoints.PositionSetpointNed`, and
+(NED / FRD, ZYX Euler angles) and a
+:class:`~uautopilot.vehicles.quadrotor.setpoints.PositionSetpointNed`, and
 are built from the parameters the controller *believes* (the plant may differ). They are
 benchmarks, not product: they live in ``bench/`` and nothing in ``uautopilot/`` uses them.
 
@@ -23,10 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uautopilot.design import LinearDesign, lqr
-from uautopilot.discretise import euler, zoh
 from uautopilot.errors import InvalidInputError
-from uautopilot.quadrotor.dynamics import (
+from uautopilot.methods.design import LinearDesign, lqr
+from uautopilot.methods.discretise import euler, zoh
+from uautopilot.validate import finite_array
+from uautopilot.vehicles.quadrotor.dynamics import (
     ATT,
     PHI,
     POS,
@@ -41,9 +43,8 @@ from uautopilot.quadrotor.dynamics import (
     hover_input,
     hover_linearisation,
 )
-from uautopilot.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
-from uautopilot.setpoints import PositionSetpointNed
-from uautopilot.validate import finite_array
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
+from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 __all__ = ["LinearLqrBaseline", "LqrWeights", "Px4Gains", "Px4StylePid"]
 
@@ -173,7 +174,8 @@ class LinearLqrBaseline:
 
     Design: the hover linearisation (A, B) of the corrected (5.17) at heading 0
     (``dynamics.hover_linearisation``), discretised at ``weights.dt`` (ZOH or Euler), and
-    ``uautopilot.design.lqr`` with Bryson's weights (:class:`LqrWeights`). The linearisation at
+    ``uautopilot.methods.design.lqr`` with Bryson's weights (:class:`LqrWeights`). The
+    linearisation at
     heading psi is the one at heading 0 with the horizontal position and velocity expressed in
     the heading frame (A(psi) = T A(0) T^-1, T a rotation of those four components), so its
     gain is K(psi) = K(0) T^-1: the errors are rotated by -psi_ref before the one gain is

@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uautopilot.cases import ch4_siso, f16_case3
-from uautopilot.umodel import RootCase, solve_input
-from uautopilot.ustatespace import invert
+from uautopilot.methods.umodel import RootCase, solve_input
+from uautopilot.methods.ustatespace import invert
+from uautopilot.thesis.cases import ch4_siso, f16_case3
 
 #: x(k) = 1 + u - u^2 + 0.2 u^3 of thesis eq. (3.29): the cubic part of the Hammerstein U-model.
 CUBIC = (1.0, -1.0, 0.2)

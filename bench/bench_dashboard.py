@@ -43,12 +43,12 @@ from pathlib import Path
 import numpy as np
 
 from mavlink_bridge import dashboard as d
+from mavlink_bridge.gcs.modes import FlightMode
+from mavlink_bridge.gcs.telemetry import LandedState, MissionState, Telemetry, VehicleSnapshot
 from mavlink_bridge.link import Link, decode_frame, mavlink
-from mavlink_bridge.modes import FlightMode
-from mavlink_bridge.sitl import free_port
-from mavlink_bridge.telemetry import LandedState, MissionState, Telemetry, VehicleSnapshot
 from mavlink_bridge.tlog import TlogWriter
-from uautopilot.mission import HomePosition
+from uautopilot.cli.sitl import free_port
+from uautopilot.mission.model import HomePosition
 
 HOME = HomePosition(47.397742, 8.545594, 488.0)
 TICK_HZ = 250.0

@@ -29,10 +29,10 @@ import statistics
 import time
 from pathlib import Path
 
-from mavlink_bridge.mission_files import load_mission
 from sim.f16 import F16InitialCondition, F16Sim, linearise
 from sim.f16_flight import fly_f16_mission
-from uautopilot.f16.autopilot import F16Autopilot, F16Setpoint
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.vehicles.f16.autopilot import F16Autopilot, F16Setpoint
 
 DT = 0.01  # 100 Hz control and physics
 TARGET_SITL = 30.0  # the lockstep SITL target, x real time

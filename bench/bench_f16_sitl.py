@@ -29,8 +29,8 @@ import argparse
 import statistics
 from pathlib import Path
 
-from mavlink_bridge.mission_files import load_mission
-from mavlink_bridge.sitl import fly_sitl
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.cli.sitl import fly_sitl
 
 TARGET = 30.0
 BOX = Path(__file__).resolve().parents[1] / "missions" / "f16_edwards_box.plan"

@@ -33,12 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from mavlink_bridge.mission_files import load_mission
 from sim.flight import fly_mission
 from sim.quadrotor import QuadrotorSim
-from uautopilot.quadrotor.cascade import CascadeGains, QuadrotorCascade
-from uautopilot.quadrotor.params import THESIS_QUADROTOR
-from uautopilot.setpoints import PositionSetpointNed
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 DT = 0.004  # 250 Hz control
 SUBSTEPS = 4  # 1 kHz physics

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from sim.quadrotor import QuadrotorSim
-from uautopilot.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 
 def _flying_state(n: int) -> np.ndarray:

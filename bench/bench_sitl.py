@@ -1,6 +1,6 @@
 """Benchmark of a lockstep SITL flight: the simulator and the autopilot as two processes.
 
-Runs ``mavlink_bridge.sitl.fly_sitl`` on the 20 m box mission ``--runs`` times (>= 3): the
+Runs ``uautopilot.cli.sitl.fly_sitl`` on the 20 m box mission ``--runs`` times (>= 3): the
 simulator server (``sim.server``) and the autopilot runtime (``mavlink_bridge.runtime``) as two
 processes over MAVLink lockstep on 127.0.0.1 TCP, 250 Hz control with 1 kHz physics, plus the
 ground station that uploads the mission, arms and watches it (UDP). For each run it reads the
@@ -21,7 +21,7 @@ fast wrong flight cannot show up as a win.
 The machine is shared: run it when it is quiet, and compare figures of the same session.
 
 By default the two processes run on one CPU, as ``uautopilot sitl`` runs them
-(``mavlink_bridge.sitl.lockstep_cpu``); ``--spread`` leaves their placement to the OS.
+(``uautopilot.cli.sitl.lockstep_cpu``); ``--spread`` leaves their placement to the OS.
 
 Run: .venv/bin/python bench/bench_sitl.py [--runs 3] [--spread]
 """
@@ -37,9 +37,9 @@ import time
 from pathlib import Path
 
 from mavlink_bridge.gcs_client import VehicleError
-from mavlink_bridge.mission_files import load_mission
-from mavlink_bridge.sitl import fly_sitl
 from sim.flight import fly_mission
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.cli.sitl import fly_sitl
 
 BOX_MISSION = Path(__file__).resolve().parents[1] / "missions" / "box_20m.plan"
 DT = 0.004  # 250 Hz control, the SITL default

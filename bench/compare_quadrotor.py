@@ -4,7 +4,7 @@ Flies a mission (the 20 m box by default) in process (``sim.flight.fly_mission``
 navigator, controller in one loop, from the ground at home) with three controllers on the same
 plant and prints one table row per flight:
 
-- ``cascade``: the product controller, ``uautopilot.quadrotor.cascade.QuadrotorCascade``;
+- ``cascade``: the product controller, ``uautopilot.vehicles.quadrotor.cascade.QuadrotorCascade``;
 - ``lqr``: ``bench.baselines.LinearLqrBaseline`` (hover LQR, naive clamp);
 - ``px4-pid``: ``bench.baselines.Px4StylePid`` (PX4-style cascaded PID, PX4 default gains).
 
@@ -42,11 +42,11 @@ if str(ROOT) not in sys.path:  # run as a script from anywhere: import bench.* a
     sys.path.insert(0, str(ROOT))
 
 from bench.baselines import LinearLqrBaseline, LqrWeights, Px4Gains, Px4StylePid  # noqa: E402
-from mavlink_bridge.mission_files import load_mission  # noqa: E402
 from sim.flight import FlightConfig, FlightResult, fly_mission  # noqa: E402
-from uautopilot.flight_metrics import straight_legs  # noqa: E402
-from uautopilot.quadrotor.cascade import CascadeGains, QuadrotorCascade  # noqa: E402
-from uautopilot.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams  # noqa: E402
+from uautopilot.cli.mission_files import load_mission  # noqa: E402
+from uautopilot.mission.metrics import straight_legs  # noqa: E402
+from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade  # noqa: E402
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ axis but a viewer eye that takes east for "back"; FRD names NED as it is.) The b
 too, so the vehicle's transform is the body -> NED rotation (ATTITUDE_QUATERNION, or
 ATTITUDE's ZYX Euler angles) and its NED position. Geodetic positions (HOME_POSITION,
 GLOBAL_POSITION_INT, mission items) are placed in that frame with pymap3d through
-``uautopilot.mission.geodetic_to_ned`` from a reference: HOME_POSITION (its geodetic
+``uautopilot.mission.model.geodetic_to_ned`` from a reference: HOME_POSITION (its geodetic
 position is at its local x, y, z), else GPS_GLOBAL_ORIGIN (at 0, 0, 0), else the mission
 file's home, else the first GLOBAL_POSITION_INT (at the local position of that moment).
 
@@ -107,12 +107,12 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from mavlink_bridge import modes
+from mavlink_bridge.gcs import modes
+from mavlink_bridge.gcs.telemetry import euler_to_quaternion
 from mavlink_bridge.link import Link, mavlink
-from mavlink_bridge.telemetry import euler_to_quaternion
 from mavlink_bridge.tlog import TlogDamage, TlogReader
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission import HomePosition, Mission, geodetic_to_ned
+from uautopilot.mission.model import HomePosition, Mission, geodetic_to_ned
 
 __all__ = [
     "TIMELINE",
@@ -282,7 +282,7 @@ class DashboardOptions:
                 f"DashboardOptions.system_id = {self.system_id!r}; give 1..255 or None"
             )
         if self.mission is not None and not isinstance(self.mission, Mission):
-            raise InvalidInputError("DashboardOptions.mission: give a uautopilot.mission.Mission")
+            raise InvalidInputError("DashboardOptions.mission: give a mission.model.Mission")
         for name in ("link_timeout_s", "u_max_v2", "model_scale"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):

@@ -33,17 +33,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mavlink_bridge import hil_codec
+from mavlink_bridge.hil import codec as hil_codec
 from mavlink_bridge.link import LinkClosed, LinkError, mavlink
 from mavlink_bridge.sim_link import SimulatorLinkError
 from sim.f16 import DEFAULT_FUEL_KG, F16InitialCondition, linearise
 from uautopilot.errors import InvalidInputError
-from uautopilot.f16 import state as S
-from uautopilot.f16.autopilot import F16Autopilot, F16Gains, F16Limits, F16Setpoint
-from uautopilot.f16.navigation import F16Navigator, F16NavParams, F16NavPhase, check_f16_mission
-from uautopilot.guidance import GuidanceMode, LandedState, MissionState, ModeChanged
-from uautopilot.mission import HomePosition, Mission, MissionError
-from uautopilot.navigator import CurrentItemChanged, ItemReached
+from uautopilot.mission.model import HomePosition, Mission, MissionError
+from uautopilot.vehicles.f16 import state as S
+from uautopilot.vehicles.f16.autopilot import F16Autopilot, F16Gains, F16Limits, F16Setpoint
+from uautopilot.vehicles.f16.navigation import (
+    F16Navigator,
+    F16NavParams,
+    F16NavPhase,
+    check_f16_mission,
+)
+from uautopilot.vehicles.quadrotor.guidance import (
+    GuidanceMode,
+    LandedState,
+    MissionState,
+    ModeChanged,
+)
+from uautopilot.vehicles.quadrotor.navigator import CurrentItemChanged, ItemReached
 
 _NO_STATE = "no state from the simulator yet"
 

@@ -11,13 +11,13 @@ MAVLink stream does not carry.
 from __future__ import annotations
 
 from mavlink_bridge.dashboard import ControllerLog, Dashboard, DashboardOptions, new_recording
+from mavlink_bridge.gcs.modes import FlightMode
+from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot
 from mavlink_bridge.link import decode_frame, mavlink
-from mavlink_bridge.modes import FlightMode
 from mavlink_bridge.runtime import _cascade_target
-from mavlink_bridge.telemetry import Telemetry, VehicleSnapshot
-from uautopilot.mission import Mission
-from uautopilot.navigator import ItemReached
-from uautopilot.quadrotor.cascade import QuadrotorCascade
+from uautopilot.mission.model import Mission
+from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
+from uautopilot.vehicles.quadrotor.navigator import ItemReached
 
 
 class FlightRecording:

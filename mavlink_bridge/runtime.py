@@ -6,7 +6,8 @@ Each step of the lockstep simulator (``sim.server``):
 2. serve the ground stations: commands, mission protocol, parameters, offboard setpoints,
    failsafe, telemetry (``GroundStationEndpoint``; none of its pieces reads a clock: simulation
    and wall time are passed in);
-3. guidance: what the ground station asked -> a position setpoint (``uautopilot.guidance``:
+3. guidance: what the ground station asked -> a position setpoint
+   (``uautopilot.vehicles.quadrotor.guidance``:
    the navigator for missions, holds, takeoff, land, RTL, offboard);
 4. controller: the U-state-space cascade and its torque-priority allocation -> four V^2;
 5. safety gate: motors off unless armed and a setpoint is being flown;
@@ -31,37 +32,37 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mavlink_bridge.commander import Commander
-from mavlink_bridge.endpoint import DEFAULT_GCS_URLS, GroundStationEndpoint
 from mavlink_bridge.f16_stack import F16Stack
-from mavlink_bridge.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
-from mavlink_bridge.link import LinkError, LossModel, mavlink
-from mavlink_bridge.mission_protocol import MissionProtocol
-from mavlink_bridge.modes import FlightMode
-from mavlink_bridge.offboard import OffboardReceiver
-from mavlink_bridge.parameters import (
+from mavlink_bridge.gcs.commander import Commander
+from mavlink_bridge.gcs.endpoint import DEFAULT_GCS_URLS, GroundStationEndpoint
+from mavlink_bridge.gcs.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
+from mavlink_bridge.gcs.mission_protocol import MissionProtocol
+from mavlink_bridge.gcs.modes import FlightMode
+from mavlink_bridge.gcs.offboard import OffboardReceiver
+from mavlink_bridge.gcs.parameters import (
     DataLinkLossAction,
     ParameterTable,
     default_specs,
     to_cascade_gains,
     to_navigator_params,
 )
+from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot, statustext
+from mavlink_bridge.link import LinkError, LossModel, mavlink
 from mavlink_bridge.sim_link import SimulatorLink, SimulatorLinkError
-from mavlink_bridge.telemetry import Telemetry, VehicleSnapshot, statustext
 from mavlink_bridge.tlog import TlogWriter
 from uautopilot.errors import DesignError, InvalidInputError, UAutopilotError
-from uautopilot.guidance import Guidance, MissionState, ModeChanged
-from uautopilot.mission import HomePosition
-from uautopilot.navigator import (
+from uautopilot.mission.model import HomePosition
+from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
+from uautopilot.vehicles.quadrotor.guidance import Guidance, MissionState, ModeChanged
+from uautopilot.vehicles.quadrotor.navigator import (
     CurrentItemChanged,
     ItemReached,
     MissionComplete,
     NavigatorParams,
     NavPhase,
 )
-from uautopilot.quadrotor.cascade import CascadeGains, QuadrotorCascade
-from uautopilot.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
-from uautopilot.setpoints import PositionSetpointNed
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
+from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 #: PX4 SITL's default home (Zurich), the simulator's default too.
 DEFAULT_HOME = HomePosition(47.397742, 8.545594, 488.0)
@@ -122,7 +123,7 @@ class QuadrotorStack:
         self._flying = False
         self._zeros = np.zeros(4)
 
-    validate = None  # missions are checked by uautopilot.mission alone
+    validate = None  # missions are checked by uautopilot.mission.model alone
 
     def state_of(self, step) -> np.ndarray:
         return step.state

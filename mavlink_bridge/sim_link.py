@@ -33,10 +33,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mavlink_bridge import hil_codec
+from mavlink_bridge.hil import codec as hil_codec
 from mavlink_bridge.link import Link, LinkClosed, LinkError, decode_frame, mavlink
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission import HomePosition
+from uautopilot.mission.model import HomePosition
 
 DEFAULT_URL = "tcp:127.0.0.1:4560"
 AUTOPILOT_SYSTEM_ID = 1

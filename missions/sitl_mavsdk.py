@@ -57,8 +57,8 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync
 from mavsdk.asyncio.plugins.telemetry import LandedState, TelemetryAsync
 
-from mavlink_bridge.mission_files import SUPPORTED, load_mission
-from uautopilot.mission import (
+from uautopilot.cli.mission_files import SUPPORTED, load_mission
+from uautopilot.mission.model import (
     GLOBAL_FRAMES,
     HomePosition,
     MavCmd,
@@ -68,7 +68,7 @@ from uautopilot.mission import (
     geodetic_to_ned,
     ned_to_geodetic,
 )
-from uautopilot.mission import MissionItem as OurItem
+from uautopilot.mission.model import MissionItem as OurItem
 
 DEFAULT_URL = "udpin://0.0.0.0:14540"
 INT32_MAX = 2**31 - 1  # MISSION_ITEM_INT x / y: "no position" (a NaN latitude / longitude)

@@ -33,7 +33,7 @@ pymavlink specifics, as a user meets them:
   datagram on its own.
 
 The mission (QGroundControl .plan or QGC WPL 110 .waypoints / .txt) is read and checked by
-uautopilot's reader (``mavlink_bridge.mission_files.load_mission``) and uploaded in PX4
+uautopilot's reader (``uautopilot.cli.mission_files.load_mission``) and uploaded in PX4
 numbering: wire seq 0 is the first item, the home line of a .waypoints file is not sent (the
 vehicle's home is its own), and the global frames go out as their _INT forms. A mission flown
 from the ground must start with NAV_TAKEOFF; the vehicle lands after the last item (unless a
@@ -53,8 +53,8 @@ os.environ.setdefault("MAVLINK20", "1")  # before mavutil is imported: MAVLink 2
 
 from pymavlink import mavutil
 
-from mavlink_bridge.mission_files import SUPPORTED, load_mission
-from uautopilot.mission import GLOBAL_FRAMES, MavFrame, Mission, MissionError
+from uautopilot.cli.mission_files import SUPPORTED, load_mission
+from uautopilot.mission.model import GLOBAL_FRAMES, MavFrame, Mission, MissionError
 
 mavlink = mavutil.mavlink
 DEFAULT_URL = "udpin:0.0.0.0:14550"

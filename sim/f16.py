@@ -4,7 +4,7 @@
 (``sim.quadrotor`` is the model). JSBSim holds the true state inside its ``FGFDMExec`` and has
 no cheap save/restore, so ``state`` must be the state the simulator returned last (it is
 checked): the plant can go on from where it is, not be rewound. The state and command layouts
-are those of :mod:`uautopilot.f16.state` (the autopilot's side).
+are those of :mod:`uautopilot.vehicles.f16.state` (the autopilot's side).
 
 Start (``F16InitialCondition``): at home's latitude and longitude, ``height_m`` above home,
 ``airspeed_m_s`` true airspeed, ``heading_rad`` true heading, level (gamma 0). The gear is
@@ -16,7 +16,8 @@ at 500-700 ft/s and 2,000-20,000 ft, over an hour), the engine is started
 (``propulsion/set-running``
 -1, without which the trim succeeds with zero thrust) and JSBSim's full trim
 (``simulation/do_simple_trim`` 1) sets the throttle, elevator, aileron and rudder. The terrain is
-flat at home's altitude (``uautopilot.mission``'s convention) unless ``terrain_amsl_m`` is given;
+flat at home's altitude (``uautopilot.mission.model``'s convention) unless ``terrain_amsl_m`` is
+given;
 a start at the terrain's height is on the ground and does not trim. Two physics steps are run
 with the trim commands before time 0: on the very first step the engine's core speed (N2)
 jumps to whatever throttle is commanded, so a change of throttle must not come first.
@@ -36,7 +37,7 @@ The flight control system (JSBSim's f16.xml, ``fcs/fbw-override`` = 1, set befor
   aileron also changes lift and drag (+0.1 aileron: about -4,000 lb lift, -920 lb drag). This is
   part of the plant and of its linearisation (B[alpha, aileron], B[q, aileron],
   B[airspeed, aileron]); the autopilot models it: the longitudinal inversion takes the aileron
-  it has just commanded as a known input (``uautopilot.f16.autopilot``).
+  it has just commanded as a known input (``uautopilot.vehicles.f16.autopilot``).
 - Yaw damper: always on (not affected by the override). Its PID (``fcs/yaw-load-pid``,
   0.1055 x (rudder command + 100 r + 0.25 ny) above 150 ft/s) writes
   ``fcs/rudder-pos-norm``, the output of the rudder actuator (a rate-limited kinematic, 5 /s)
@@ -79,10 +80,10 @@ import numpy as np
 import pymap3d
 
 from uautopilot.errors import InvalidInputError
-from uautopilot.f16 import state as S
-from uautopilot.f16.model import LINEAR_INPUTS, LINEAR_STATES, F16LinearModel
-from uautopilot.mission import HomePosition
+from uautopilot.mission.model import HomePosition
 from uautopilot.validate import finite_array
+from uautopilot.vehicles.f16 import state as S
+from uautopilot.vehicles.f16.model import LINEAR_INPUTS, LINEAR_STATES, F16LinearModel
 
 FT = 0.3048  # m per ft
 LB = 0.45359237  # kg per lb (mass; JSBSim's weight in lbf has the same number)
@@ -260,7 +261,7 @@ class F16Sim:
         self.home = initial.home
         self.physics_dt = 1.0 / rate
         self.jsbsim_output = ""
-        # NED of a geodetic point: uautopilot.mission.geodetic_to_ned (pymap3d on the home
+        # NED of a geodetic point: uautopilot.mission.model.geodetic_to_ned (pymap3d on the home
         # altitude surface), with home's ECEF position computed once
         self._ell = pymap3d.Ellipsoid.from_name("wgs84")
         h = self.home
@@ -437,7 +438,7 @@ class F16Sim:
         return x
 
     def _north_east(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        """North, east of ``uautopilot.mission.geodetic_to_ned`` (the same pymap3d calls:
+        """North, east of ``uautopilot.mission.model.geodetic_to_ned`` (the same pymap3d calls:
         the point on the home-altitude surface, its ECEF offset from home rotated to ENU)."""
         h = self.home
         x, y, z = pymap3d.geodetic2ecef(lat_deg, lon_deg, h.alt_amsl_m, self._ell)

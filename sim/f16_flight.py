@@ -6,7 +6,7 @@ One visible loop, no sockets (``sim.flight`` is the quadrotor's)::
 
 The aircraft starts trimmed over home (``F16FlightConfig``: height, airspeed, heading towards
 the first waypoint unless given), the mission is validated for it at load
-(``uautopilot.f16.navigation.check_f16_mission``: a MissionError with the reason, before
+(``uautopilot.vehicles.f16.navigation.check_f16_mission``: a MissionError with the reason, before
 anything flies), the autopilot is designed on JSBSim's linearisation at that trim, and the
 flight ends ``orbit_after_s`` after the mission is complete (the aircraft orbits), or at the
 time limit, or if the aircraft reaches the ground.
@@ -25,11 +25,11 @@ import numpy as np
 
 from sim.f16 import DEFAULT_FUEL_KG, F16InitialCondition, F16Sim, linearise
 from uautopilot.errors import InvalidInputError
-from uautopilot.f16 import state as S
-from uautopilot.f16.autopilot import F16Autopilot, F16Gains, F16Limits
-from uautopilot.f16.navigation import F16Navigator, F16NavParams, F16NavPhase
-from uautopilot.mission import MavCmd, Mission, to_local
-from uautopilot.navigator import ItemReached, MissionComplete
+from uautopilot.mission.model import MavCmd, Mission, to_local
+from uautopilot.vehicles.f16 import state as S
+from uautopilot.vehicles.f16.autopilot import F16Autopilot, F16Gains, F16Limits
+from uautopilot.vehicles.f16.navigation import F16Navigator, F16NavParams, F16NavPhase
+from uautopilot.vehicles.quadrotor.navigator import ItemReached, MissionComplete
 
 FT = 0.3048
 

@@ -13,21 +13,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mavlink_bridge import hil_codec
+from mavlink_bridge.hil import codec as hil_codec
 from sim.quadrotor import QuadrotorSim, WindModel
 from uautopilot.errors import InvalidInputError
-from uautopilot.flight_metrics import FlightSummary, summarise
-from uautopilot.guidance import Guidance
-from uautopilot.mission import Mission, to_local
-from uautopilot.navigator import (
+from uautopilot.mission.metrics import FlightSummary, summarise
+from uautopilot.mission.model import Mission, to_local
+from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
+from uautopilot.vehicles.quadrotor.dynamics import POS
+from uautopilot.vehicles.quadrotor.guidance import Guidance
+from uautopilot.vehicles.quadrotor.navigator import (
     ItemReached,
     MissionComplete,
     NavigatorParams,
     NavPhase,
 )
-from uautopilot.quadrotor.cascade import CascadeGains, QuadrotorCascade
-from uautopilot.quadrotor.dynamics import POS
-from uautopilot.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""The quadrotor plant: integrates the corrected thesis eq. (5.17) of ``uautopilot.quadrotor``.
+"""The quadrotor plant: integrates the corrected thesis eq. (5.17) of
+``uautopilot.vehicles.quadrotor``.
 
 ``QuadrotorSim.step(state, command, dt) -> state`` is the project's vehicle-model signature.
 The rigid-body state (12,) or (N, 12) is passed explicitly; the plant's hidden states (motor
@@ -40,7 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from uautopilot.errors import InvalidInputError
-from uautopilot.quadrotor.dynamics import (
+from uautopilot.validate import finite_array
+from uautopilot.vehicles.quadrotor.dynamics import (
     N_INPUT,
     N_STATE,
     PHI,
@@ -52,8 +54,7 @@ from uautopilot.quadrotor.dynamics import (
     model_constants,
     state_rates,
 )
-from uautopilot.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
-from uautopilot.validate import finite_array
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 
 _ZEROED = (3, 4, 5, PHI, THETA, 9, 10, 11)  # velocity, roll, pitch, rates: zero on the ground
 

@@ -43,13 +43,13 @@ from typing import Protocol
 
 import numpy as np
 
-from mavlink_bridge import hil_codec
+from mavlink_bridge.hil import codec as hil_codec
 from mavlink_bridge.link import Link, LinkClosed, LinkError, mavlink
 from sim.f16 import F16InitialCondition, F16Sim
 from sim.quadrotor import QuadrotorSim
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission import HomePosition
-from uautopilot.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.mission.model import HomePosition
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 SIMULATOR_SYSTEM_ID = 1
 SIMULATOR_COMPONENT_ID = mavlink.MAV_COMP_ID_IMU  # 200

@@ -2,6 +2,6 @@
 
 import sys
 
-from uautopilot.cli import main
+from uautopilot.cli.main import main
 
 sys.exit(main())

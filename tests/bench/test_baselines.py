@@ -11,17 +11,17 @@ import pytest
 
 from bench.baselines import LinearLqrBaseline, LqrWeights, Px4StylePid
 from sim.quadrotor import QuadrotorSim, WindModel
-from uautopilot.design import lqr
-from uautopilot.discretise import zoh
 from uautopilot.errors import InvalidInputError
-from uautopilot.quadrotor.dynamics import (
+from uautopilot.methods.design import lqr
+from uautopilot.methods.discretise import zoh
+from uautopilot.vehicles.quadrotor.dynamics import (
     VEL,
     allocation_matrix,
     hover_linearisation,
     rotation_body_to_ned,
 )
-from uautopilot.quadrotor.params import THESIS_QUADROTOR
-from uautopilot.setpoints import PositionSetpointNed
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 DT = 0.004
 HOVER_U = THESIS_QUADROTOR.hover_u_per_motor_v2

@@ -17,8 +17,8 @@ import threading
 import time
 from pathlib import Path
 
-from mavlink_bridge.sitl import free_port
-from uautopilot.mission import HomePosition
+from uautopilot.cli.sitl import free_port
+from uautopilot.mission.model import HomePosition
 
 HOME = HomePosition(47.397742, 8.545594, 488.0)
 HOME_ARG = f"{HOME.lat_deg!r},{HOME.lon_deg!r},{HOME.alt_amsl_m!r}"

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from mavlink_bridge.commander import FORCE_MAGIC, Commander
-from mavlink_bridge.failsafe import FailsafeAction
+from mavlink_bridge.gcs.commander import FORCE_MAGIC, Commander
+from mavlink_bridge.gcs.failsafe import FailsafeAction
+from mavlink_bridge.gcs.modes import FlightMode
+from mavlink_bridge.gcs.offboard import OffboardReceiver
+from mavlink_bridge.gcs.telemetry import LandedState, Telemetry, VehicleSnapshot
 from mavlink_bridge.link import decode_frame, mavlink
-from mavlink_bridge.modes import FlightMode
-from mavlink_bridge.offboard import OffboardReceiver
-from mavlink_bridge.telemetry import LandedState, Telemetry, VehicleSnapshot
-from uautopilot.mission import HomePosition
+from uautopilot.mission.model import HomePosition
 
 NAN = math.nan
 GCS = (255, 190)  # sender system / component

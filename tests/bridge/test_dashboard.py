@@ -15,14 +15,14 @@ import pytest
 import rerun as rr
 
 from mavlink_bridge import dashboard as d
-from mavlink_bridge.dashboard_cli import main as dashboard_main
-from mavlink_bridge.dashboard_cli import viewer_environment
+from mavlink_bridge.gcs.telemetry import DEFAULT_RATES_HZ, statustext
 from mavlink_bridge.link import Link, mavlink
-from mavlink_bridge.mission_files import load_mission
-from mavlink_bridge.sitl import free_port
-from mavlink_bridge.telemetry import DEFAULT_RATES_HZ, statustext
 from mavlink_bridge.tlog import TlogReader, TlogWriter
-from uautopilot.mission import HomePosition, geodetic_to_ned, ned_to_geodetic
+from uautopilot.cli.dashboard import main as dashboard_main
+from uautopilot.cli.dashboard import viewer_environment
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.cli.sitl import free_port
+from uautopilot.mission.model import HomePosition, geodetic_to_ned, ned_to_geodetic
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 T0_WALL_US = 1_700_000_000_000_000
@@ -110,7 +110,7 @@ def servo(t_s: float, pwm: list[int]):
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
     """A SITL takeoff / hover / land over MAVLink (two processes, ~10 s), its tlog replayed."""
-    from mavlink_bridge.sitl import fly_sitl
+    from uautopilot.cli.sitl import fly_sitl
 
     tmp = tmp_path_factory.mktemp("dashboard")
     mission = load_mission(MISSIONS / "takeoff_hover_land.waypoints")
@@ -667,9 +667,9 @@ def test_controller_log_shows_the_rate_rows_deliver_what_they_ask(tmp_path):
     w(k+1) = lambda0 + lambda1 tau are exact, so the desired-next and achieved rate series
     coincide (to the plant's RK4 substeps); the allocation stays in its box."""
     from sim.quadrotor import QuadrotorSim
-    from uautopilot.quadrotor.cascade import QuadrotorCascade
-    from uautopilot.quadrotor.params import THESIS_QUADROTOR as P
-    from uautopilot.setpoints import PositionSetpointNed
+    from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
+    from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR as P
+    from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
     cascade, sim, dt = QuadrotorCascade(), QuadrotorSim(), 0.004
     rec = d.new_recording(recording_id="controller")

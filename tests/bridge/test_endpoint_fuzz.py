@@ -45,12 +45,12 @@ from collections import Counter
 
 import pytest
 
+from mavlink_bridge.gcs.modes import FlightMode
+from mavlink_bridge.gcs.parameters import ParamType, encode_param_value
 from mavlink_bridge.gcs_client import GroundStation, _item_int
 from mavlink_bridge.link import mavlink
-from mavlink_bridge.mission_files import load_mission
-from mavlink_bridge.modes import FlightMode
-from mavlink_bridge.parameters import ParamType, encode_param_value
 from tests.bridge.sitl_processes import REPO, InProcessAutopilot, free_udp_port
+from uautopilot.cli.mission_files import load_mission
 
 SEED = 20240611
 MISSION = load_mission(REPO / "missions" / "survey_multi_alt.waypoints")  # 11 items

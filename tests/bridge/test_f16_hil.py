@@ -9,14 +9,14 @@ import threading
 import numpy as np
 import pytest
 
-from mavlink_bridge import hil_codec
+from mavlink_bridge.hil import codec as hil_codec
 from mavlink_bridge.link import Link
 from mavlink_bridge.sim_link import SimulatorLink
 from sim.f16 import F16InitialCondition, F16Sim
 from sim.server import F16Vehicle, SimulatorServer
 from uautopilot.errors import InvalidInputError
-from uautopilot.f16 import state as S
-from uautopilot.mission import HomePosition
+from uautopilot.mission.model import HomePosition
+from uautopilot.vehicles.f16 import state as S
 
 EDWARDS = HomePosition(34.9054, -117.8839, 702.0)
 DT = 0.01

@@ -12,18 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavlink_bridge import hil_codec
 from mavlink_bridge.f16_stack import F16Stack
+from mavlink_bridge.hil import codec as hil_codec
 from mavlink_bridge.link import mavlink
-from mavlink_bridge.mission_files import load_mission
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
-from mavlink_bridge.sitl import free_port
 from sim.f16 import F16InitialCondition, F16Sim
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.cli.sitl import free_port
 from uautopilot.errors import InvalidInputError
-from uautopilot.f16 import state as S
-from uautopilot.f16.navigation import F16NavPhase
-from uautopilot.guidance import GuidanceMode, MissionState
-from uautopilot.mission import (
+from uautopilot.mission.model import (
     MavCmd,
     MavFrame,
     MavMissionResult,
@@ -31,7 +28,10 @@ from uautopilot.mission import (
     MissionError,
     MissionItem,
 )
-from uautopilot.navigator import CurrentItemChanged
+from uautopilot.vehicles.f16 import state as S
+from uautopilot.vehicles.f16.navigation import F16NavPhase
+from uautopilot.vehicles.quadrotor.guidance import GuidanceMode, MissionState
+from uautopilot.vehicles.quadrotor.navigator import CurrentItemChanged
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 DT = 0.01

@@ -2,7 +2,7 @@
 
 import pytest
 
-from mavlink_bridge.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
+from mavlink_bridge.gcs.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
 from mavlink_bridge.link import decode_frame, mavlink
 from uautopilot.errors import InvalidInputError
 

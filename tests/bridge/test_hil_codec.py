@@ -10,11 +10,11 @@ import pymap3d
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mavlink_bridge import hil_codec as hc
-from mavlink_bridge.hil_codec import mavlink
+from mavlink_bridge.hil import codec as hc
+from mavlink_bridge.hil.codec import mavlink
 from mavlink_bridge.link import decode_frame
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission import HomePosition, geodetic_to_ned, ned_to_geodetic
+from uautopilot.mission.model import HomePosition, geodetic_to_ned, ned_to_geodetic
 
 HOME = HomePosition(47.397742, 8.545594, 488.0)
 G = 9.81  # the thesis quadrotor's gravity (the plant passes its own)

@@ -21,9 +21,9 @@ import pytest
 
 from mavlink_bridge.gcs_client import GroundStation, _item_int
 from mavlink_bridge.link import LossModel, mavlink
-from mavlink_bridge.mission_files import load_mission
 from tests.bridge.sitl_processes import REPO, InProcessAutopilot, free_udp_port
-from uautopilot.mission_format import parse_wpl
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.mission.formats import parse_wpl
 
 LOSS = 0.05
 SURVEY = load_mission(REPO / "missions" / "survey_multi_alt.waypoints")  # 11 items
@@ -219,8 +219,8 @@ def test_the_ground_station_repeats_a_lost_mission_count_and_a_lost_final_ack():
     still succeeds, because the ground station repeats its COUNT and then its last item."""
     import threading
 
+    from mavlink_bridge.gcs.mission_protocol import MissionProtocol
     from mavlink_bridge.link import Link
-    from mavlink_bridge.mission_protocol import MissionProtocol
 
     port = free_udp_port()
     protocol = MissionProtocol(home=SURVEY.home)

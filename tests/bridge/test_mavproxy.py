@@ -27,8 +27,8 @@ from pathlib import Path
 
 import pytest
 
-from mavlink_bridge.sitl import free_port
 from tests.bridge.sitl_processes import Processes, free_udp_port
+from uautopilot.cli.sitl import free_port
 
 pytestmark = pytest.mark.slow  # three processes and MAVProxy per test
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"

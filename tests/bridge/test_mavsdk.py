@@ -38,9 +38,9 @@ from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, Veloc
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryAsync
 
-from mavlink_bridge.mission_files import load_mission
-from mavlink_bridge.sitl import _Processes, free_port
-from uautopilot.mission import HomePosition, geodetic_to_ned, ned_to_geodetic
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.cli.sitl import _Processes, free_port
+from uautopilot.mission.model import HomePosition, geodetic_to_ned, ned_to_geodetic
 
 ROOT = Path(__file__).resolve().parents[2]
 HOME = HomePosition(47.397742, 8.545594, 488.0)

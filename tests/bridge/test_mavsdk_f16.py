@@ -21,9 +21,9 @@ from mavsdk.asyncio.plugins.mission import MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.telemetry import FlightMode
 
 from mavlink_bridge.link import Link, mavlink
-from mavlink_bridge.sitl import _Processes, free_port
 from tests.bridge.test_mavsdk import Sitl, _is, connected
-from uautopilot.mission import HomePosition, ned_to_geodetic
+from uautopilot.cli.sitl import _Processes, free_port
+from uautopilot.mission.model import HomePosition, ned_to_geodetic
 
 EDWARDS = HomePosition(34.9054, -117.8839, 702.0)
 SPEED = 6.0  # simulated seconds per wall second

@@ -11,10 +11,10 @@ import struct
 
 import pytest
 
+from mavlink_bridge.gcs.mission_protocol import INT32_MAX, MissionProtocol, WireItem, statustext
 from mavlink_bridge.link import decode_frame, mavlink
-from mavlink_bridge.mission_protocol import INT32_MAX, MissionProtocol, WireItem, statustext
-from uautopilot.mission import HomePosition, MavMissionResult, MissionItem
-from uautopilot.mission_format import parse_wpl
+from uautopilot.mission.formats import parse_wpl
+from uautopilot.mission.model import HomePosition, MavMissionResult, MissionItem
 
 VEHICLE = (1, 1)
 MAVSDK = (245, 190)

@@ -7,11 +7,11 @@ import numpy as np
 import pymap3d
 import pytest
 
+from mavlink_bridge.gcs.offboard import OffboardReceiver
 from mavlink_bridge.link import decode_frame, mavlink
-from mavlink_bridge.offboard import OffboardReceiver
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission import HomePosition
-from uautopilot.setpoints import PositionSetpointNed
+from uautopilot.mission.model import HomePosition
+from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 NAN = math.nan
 PEER = ("127.0.0.1", 14540)

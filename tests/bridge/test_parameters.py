@@ -6,8 +6,7 @@ import struct
 
 import pytest
 
-from mavlink_bridge.link import decode_frame, mavlink
-from mavlink_bridge.parameters import (
+from mavlink_bridge.gcs.parameters import (
     DataLinkLossAction,
     ParameterTable,
     ParamSpec,
@@ -20,9 +19,10 @@ from mavlink_bridge.parameters import (
     to_cascade_gains,
     to_navigator_params,
 )
+from mavlink_bridge.link import decode_frame, mavlink
 from uautopilot.errors import InvalidInputError
-from uautopilot.navigator import NavigatorParams
-from uautopilot.quadrotor.cascade import CascadeGains
+from uautopilot.vehicles.quadrotor.cascade import CascadeGains
+from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
 
 VEHICLE = (1, 1)
 GCS = (255, 190)

@@ -19,10 +19,10 @@ import pytest
 
 from mavlink_bridge.gcs_client import GroundStation
 from mavlink_bridge.link import mavlink
-from mavlink_bridge.sitl import free_port
 from sim import server as sim_server
 from tests.bridge.sitl_processes import Processes, free_udp_port, wait_exit
-from uautopilot.mission_format import parse_wpl
+from uautopilot.cli.sitl import free_port
+from uautopilot.mission.formats import parse_wpl
 
 MISSION = parse_wpl(
     "QGC WPL 110\n"

@@ -10,8 +10,8 @@ import time
 
 import pytest
 
-from mavlink_bridge.sitl import free_port
 from tests.bridge.sitl_processes import REPO, Processes, free_udp_port
+from uautopilot.cli.sitl import free_port
 
 SCRIPT = REPO / "missions" / "sitl_pymavlink.py"
 

@@ -13,13 +13,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.link import decode_frame, mavlink
-from mavlink_bridge.modes import FlightMode
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
-from mavlink_bridge.sitl import free_port
-from uautopilot.guidance import MissionState
-from uautopilot.mission import HomePosition
-from uautopilot.navigator import CurrentItemChanged
+from uautopilot.cli.sitl import free_port
+from uautopilot.mission.model import HomePosition
+from uautopilot.vehicles.quadrotor.guidance import MissionState
+from uautopilot.vehicles.quadrotor.navigator import CurrentItemChanged
 
 HOME = HomePosition(47.397742, 8.545594, 488.0)
 MAVSDK = (245, 190)

@@ -12,13 +12,13 @@ import time
 import numpy as np
 import pytest
 
-from mavlink_bridge import hil_codec
+from mavlink_bridge.hil import codec as hil_codec
 from mavlink_bridge.link import Link, decode_frame, mavlink
 from mavlink_bridge.sim_link import _STEP_IDS, SimulatorLink, SimulatorLinkError, _peek
 from sim import server as sim_server
 from sim.quadrotor import QuadrotorSim
 from sim.server import AutopilotLinkError, QuadrotorVehicle, SimulatorServer
-from uautopilot.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 DT = 0.004
 

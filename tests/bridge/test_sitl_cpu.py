@@ -6,7 +6,7 @@ import os
 import subprocess
 import time
 
-from mavlink_bridge import sitl
+from uautopilot.cli import sitl
 
 
 def test_lockstep_cpu_is_one_this_process_may_use():

@@ -8,18 +8,18 @@ import pymap3d
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mavlink_bridge import telemetry as tm
-from mavlink_bridge.link import decode_frame, mavlink
-from mavlink_bridge.modes import FlightMode
-from mavlink_bridge.telemetry import (
+from mavlink_bridge.gcs import telemetry as tm
+from mavlink_bridge.gcs.modes import FlightMode
+from mavlink_bridge.gcs.telemetry import (
     BatteryModel,
     LandedState,
     MissionState,
     Telemetry,
     VehicleSnapshot,
 )
+from mavlink_bridge.link import decode_frame, mavlink
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission import HomePosition
+from uautopilot.mission.model import HomePosition
 
 HOME = HomePosition(47.397742, 8.545594, 488.0)
 ATT = mavlink.MAVLINK_MSG_ID_ATTITUDE
@@ -408,7 +408,7 @@ def test_statustext_non_ascii_and_very_long():
 def test_position_target_streams_only_while_a_setpoint_is_flown():
     from dataclasses import replace
 
-    from uautopilot.setpoints import PositionSetpointNed
+    from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
     s = snapshot(12.5, np.zeros(12))
     assert tm.position_target_local_ned(s) is None

@@ -4,9 +4,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uautopilot.quadrotor.allocation import TorquePriorityAllocator
-from uautopilot.quadrotor.dynamics import inputs_from_wrench, wrench_from_inputs
-from uautopilot.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.vehicles.quadrotor.allocation import TorquePriorityAllocator
+from uautopilot.vehicles.quadrotor.dynamics import inputs_from_wrench, wrench_from_inputs
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 ALLOC = TorquePriorityAllocator(THESIS_QUADROTOR)
 finite = st.floats(-1e3, 1e3, allow_nan=False)

@@ -7,9 +7,9 @@ import pytest
 
 from sim.quadrotor import QuadrotorSim
 from uautopilot.errors import InvalidInputError
-from uautopilot.quadrotor.cascade import CascadeGains, QuadrotorCascade
-from uautopilot.quadrotor.params import THESIS_QUADROTOR
-from uautopilot.setpoints import PositionSetpointNed
+from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 DEG45 = math.radians(45.0)
 THESIS_START = np.array([0, 0, -1, 0, 0, 0, DEG45, DEG45, DEG45, 0, 0, 0], dtype=float)

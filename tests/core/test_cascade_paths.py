@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from uautopilot.errors import InvalidInputError
-from uautopilot.quadrotor.cascade import QuadrotorCascade
-from uautopilot.quadrotor.kernel_ops import ARRAY_OPS, FLOAT_OPS
-from uautopilot.setpoints import PositionSetpointNed
+from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
+from uautopilot.vehicles.quadrotor.kernel_ops import ARRAY_OPS, FLOAT_OPS
+from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 DT = 0.004
 

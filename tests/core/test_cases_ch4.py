@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uautopilot.cases import ch4_siso, f16_case3
 from uautopilot.errors import InversionError
-from uautopilot.ustatespace import UStateSpaceController, UStateSpaceModel
+from uautopilot.methods.ustatespace import UStateSpaceController, UStateSpaceModel
+from uautopilot.thesis.cases import ch4_siso, f16_case3
 
 # ----------------------------------------------------------------------------- cases I, II
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from uautopilot.design import (
+from uautopilot.errors import DesignError, InvalidInputError
+from uautopilot.methods.design import (
     LinearDesign,
     companion,
     from_gain,
@@ -16,8 +17,7 @@ from uautopilot.design import (
     reference_gain,
     uncontrollable_modes,
 )
-from uautopilot.discretise import euler, zoh
-from uautopilot.errors import DesignError, InvalidInputError
+from uautopilot.methods.discretise import euler, zoh
 
 
 @pytest.mark.parametrize(("q", "r", "T"), [(1.0, 1.0, 0.1), (4.0, 0.01, 0.05), (0.3, 2.0, 1.0)])

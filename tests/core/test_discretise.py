@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from uautopilot.discretise import euler, zoh
 from uautopilot.errors import InvalidInputError
+from uautopilot.methods.discretise import euler, zoh
 
 
 @pytest.mark.parametrize("T", [0.01, 0.1, 0.37])

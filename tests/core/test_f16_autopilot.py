@@ -11,12 +11,12 @@ import math
 import numpy as np
 import pytest
 
-from uautopilot.cases import f16_case3 as c3
-from uautopilot.design import lqr
-from uautopilot.discretise import zoh
 from uautopilot.errors import InvalidInputError, InversionError
-from uautopilot.f16 import state as S
-from uautopilot.f16.autopilot import (
+from uautopilot.methods.design import lqr
+from uautopilot.methods.discretise import zoh
+from uautopilot.thesis.cases import f16_case3 as c3
+from uautopilot.vehicles.f16 import state as S
+from uautopilot.vehicles.f16.autopilot import (
     F16Autopilot,
     F16Gains,
     F16Limits,
@@ -24,7 +24,7 @@ from uautopilot.f16.autopilot import (
     RowInversion,
     case3_loop,
 )
-from uautopilot.f16.model import G0, F16LinearModel
+from uautopilot.vehicles.f16.model import G0, F16LinearModel
 
 DT = 0.01
 HOME_ALT = 702.0

@@ -11,19 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from uautopilot.f16 import state as S
-from uautopilot.f16.model import G0
-from uautopilot.f16.navigation import (
-    F16Navigator,
-    F16NavParams,
-    F16NavPhase,
-    OrbitEstablished,
-    check_f16_mission,
-    equivalent_airspeed,
-    isa_density,
-    speed_of_sound,
-)
-from uautopilot.mission import (
+from uautopilot.mission.model import (
     HomePosition,
     MavCmd,
     MavFrame,
@@ -33,7 +21,19 @@ from uautopilot.mission import (
     MissionItem,
     ned_to_geodetic,
 )
-from uautopilot.navigator import CurrentItemChanged, ItemReached, MissionComplete
+from uautopilot.vehicles.f16 import state as S
+from uautopilot.vehicles.f16.model import G0
+from uautopilot.vehicles.f16.navigation import (
+    F16Navigator,
+    F16NavParams,
+    F16NavPhase,
+    OrbitEstablished,
+    check_f16_mission,
+    equivalent_airspeed,
+    isa_density,
+    speed_of_sound,
+)
+from uautopilot.vehicles.quadrotor.navigator import CurrentItemChanged, ItemReached, MissionComplete
 
 HOME = HomePosition(34.9054, -117.8839, 702.0)
 DT = 0.1

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from uautopilot.flight_metrics import cross_track_errors, straight_legs, tilt_deg
+from uautopilot.mission.metrics import cross_track_errors, straight_legs, tilt_deg
 
 
 def test_an_l_shaped_run_towards_one_item_is_two_legs():

@@ -15,7 +15,16 @@ import numpy as np
 import pytest
 
 from uautopilot.errors import InvalidInputError
-from uautopilot.guidance import (
+from uautopilot.mission.formats import parse_plan
+from uautopilot.mission.model import (
+    HomePosition,
+    MavCmd,
+    MavFrame,
+    Mission,
+    MissionItem,
+    ned_to_geodetic,
+)
+from uautopilot.vehicles.quadrotor.guidance import (
     Guidance,
     GuidanceMode,
     GuidanceOutput,
@@ -24,16 +33,7 @@ from uautopilot.guidance import (
     ModeChanged,
     TakeoffComplete,
 )
-from uautopilot.mission import (
-    HomePosition,
-    MavCmd,
-    MavFrame,
-    Mission,
-    MissionItem,
-    ned_to_geodetic,
-)
-from uautopilot.mission_format import parse_plan
-from uautopilot.navigator import (
+from uautopilot.vehicles.quadrotor.navigator import (
     CurrentItemChanged,
     DisarmRequested,
     ItemReached,
@@ -44,7 +44,7 @@ from uautopilot.navigator import (
     NavPhase,
     VehicleStateNed,
 )
-from uautopilot.setpoints import PositionSetpointNed
+from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 HOME = HomePosition(47.397742, 8.545594, 488.0)
@@ -255,7 +255,7 @@ def test_box_mission_seq_and_state_follow_the_flight(box_sim):
 
 def test_box_setpoints_are_the_bare_navigators(box_sim):
     """The guidance adds nothing to a mission flight: same setpoints as Navigator alone."""
-    from uautopilot.mission import to_local
+    from uautopilot.mission.model import to_local
 
     nav = Navigator(to_local(box()))
     pos, vel, yaw = np.zeros(3), np.zeros(3), 0.0
@@ -717,7 +717,7 @@ def test_bad_arguments_raise():
 
 
 def test_mode_names_are_the_flight_modes():
-    from mavlink_bridge.modes import SETTABLE_MODES, FlightMode
+    from mavlink_bridge.gcs.modes import SETTABLE_MODES, FlightMode
 
     assert {m.name for m in GuidanceMode} == {m.name for m in SETTABLE_MODES}
     for m in GuidanceMode:

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from uautopilot.cases.hammerstein import (
+from uautopilot.methods.umodel import RootCase, newton_raphson
+from uautopilot.thesis.cases.hammerstein import (
     HammersteinPlant,
     HammersteinUModel,
     nonlinearity,
@@ -13,8 +14,7 @@ from uautopilot.cases.hammerstein import (
     simulate,
     unit_step,
 )
-from uautopilot.report import ReportRow
-from uautopilot.umodel import RootCase, newton_raphson
+from uautopilot.thesis.report import ReportRow
 
 
 @pytest.fixture(scope="module")

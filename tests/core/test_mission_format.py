@@ -10,9 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mavlink_bridge.mission_files import load_mission, save_mission
+from uautopilot.cli.mission_files import load_mission, save_mission
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission import (
+from uautopilot.mission.formats import dump_plan, dump_wpl, parse_plan, parse_wpl
+from uautopilot.mission.model import (
     HomePosition,
     MavCmd,
     MavFrame,
@@ -25,7 +26,6 @@ from uautopilot.mission import (
     ned_to_geodetic,
     to_local,
 )
-from uautopilot.mission_format import dump_plan, dump_wpl, parse_plan, parse_wpl
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 HOME = HomePosition(47.397742, 8.545594, 488.0)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission import (
+from uautopilot.mission.formats import parse_plan, parse_wpl
+from uautopilot.mission.model import (
     HomePosition,
     LocalMission,
     MavCmd,
@@ -21,8 +22,7 @@ from uautopilot.mission import (
     ned_to_geodetic,
     to_local,
 )
-from uautopilot.mission_format import parse_plan, parse_wpl
-from uautopilot.navigator import (
+from uautopilot.vehicles.quadrotor.navigator import (
     CurrentItemChanged,
     DisarmRequested,
     ItemReached,

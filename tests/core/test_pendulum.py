@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uautopilot.cases import pendulum
 from uautopilot.errors import InversionError
-from uautopilot.ustatespace import UStateSpaceController
+from uautopilot.methods.ustatespace import UStateSpaceController
+from uautopilot.thesis.cases import pendulum
 
 
 def test_corrected_linear_model_and_discrete_b():

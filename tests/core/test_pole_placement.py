@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from uautopilot.controller import Controller
 from uautopilot.errors import DesignError, InvalidInputError, InversionError
-from uautopilot.pole_placement import (
+from uautopilot.methods.controller import Controller
+from uautopilot.methods.pole_placement import (
     PolePlacementDesign,
     UModelPolePlacement,
     a_c_from_poles,
     diophantine,
     second_order_poles,
 )
-from uautopilot.umodel import RootCase
+from uautopilot.methods.umodel import RootCase
 
 A_C = [1.0, -1.3205, 0.4966]  # thesis (3.24), sign-corrected poles +0.66025 +/- 0.24631j
 R = [1.0, -0.9, 0.009]  # thesis r1, r2 (text after 3.27)

@@ -1,6 +1,6 @@
 """The control core is pure: no MAVLink, simulator, dashboard, socket, file or clock code.
 
-``uautopilot.cli`` (and ``__main__``) is the package's one edge: it may print, and imports I/O
+``uautopilot.cli.main`` (and ``__main__``) is the package's one edge: it may print, and imports I/O
 code lazily inside its subcommands only.
 """
 
@@ -12,7 +12,7 @@ import sys
 import uautopilot
 
 PACKAGE_DIR = pathlib.Path(uautopilot.__file__).parent
-EDGE_MODULES = {"cli.py", "__main__.py"}
+EDGE_MODULES = {"__main__.py"}  # and the console-script layer, the package uautopilot.cli
 FORBIDDEN_IMPORTS = {
     "pymavlink",
     "jsbsim",
@@ -33,7 +33,11 @@ FORBIDDEN_CALLS = {"open", "print", "input"}
 
 
 def _core_sources():
-    return [p for p in sorted(PACKAGE_DIR.rglob("*.py")) if p.name not in EDGE_MODULES]
+    return [
+        p
+        for p in sorted(PACKAGE_DIR.rglob("*.py"))
+        if p.name not in EDGE_MODULES and p.relative_to(PACKAGE_DIR).parts[0] != "cli"
+    ]
 
 
 def test_core_sources_import_no_io_modules():
@@ -67,7 +71,7 @@ def test_importing_every_core_module_loads_no_mavlink_sim_or_dashboard_code():
     code = (
         "import importlib, pkgutil, sys, uautopilot\n"
         "names = [m.name for m in pkgutil.walk_packages(uautopilot.__path__, 'uautopilot.') "
-        "if not m.name.endswith('__main__')]\n"
+        "if not m.name.endswith('__main__') and not m.name.startswith('uautopilot.cli')]\n"
         "for n in names: importlib.import_module(n)\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
         "('pymavlink', 'jsbsim', 'rerun', 'rerun_bindings', 'mavsdk', 'sim', 'mavlink_bridge'))\n"

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from sim.quadrotor import QuadrotorSim
-from uautopilot.cases import quadrotor_ch5 as ch5
 from uautopilot.errors import InvalidInputError
-from uautopilot.quadrotor.dynamics import (
+from uautopilot.thesis.cases import quadrotor_ch5 as ch5
+from uautopilot.vehicles.quadrotor.dynamics import (
     PHI,
     POS,
     PSI,
@@ -26,8 +26,8 @@ from uautopilot.quadrotor.dynamics import (
     derivative,
     wrench_from_inputs,
 )
-from uautopilot.quadrotor.params import THESIS_QUADROTOR
-from uautopilot.quadrotor.thesis_single_loop import (
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.vehicles.quadrotor.thesis_single_loop import (
     THESIS_TS,
     ThesisSingleLoopController,
     thesis_single_loop_design,

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from uautopilot.errors import InvalidInputError
-from uautopilot.quadrotor import dynamics as dyn
-from uautopilot.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
+from uautopilot.vehicles.quadrotor import dynamics as dyn
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 
 P = THESIS_QUADROTOR
 G = 9.81

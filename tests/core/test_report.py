@@ -2,8 +2,8 @@
 
 import math
 
-from uautopilot.report import ReportRow
-from uautopilot.thesis import format_table
+from uautopilot.thesis.report import ReportRow
+from uautopilot.thesis.table import format_table
 
 
 def _row(thesis, expected, ours, tol):

@@ -10,10 +10,8 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from uautopilot.cases import hammerstein_robust as hr
-from uautopilot.cases.hammerstein import THESIS_A_C, thesis_design
 from uautopilot.errors import InvalidInputError
-from uautopilot.robust import (
+from uautopilot.methods.robust import (
     box_vertices,
     companion,
     is_quadratically_stable,
@@ -24,6 +22,8 @@ from uautopilot.robust import (
     quadratic_stability_margin,
     stability_measure,
 )
+from uautopilot.thesis.cases import hammerstein_robust as hr
+from uautopilot.thesis.cases.hammerstein import THESIS_A_C, thesis_design
 
 TOL = 1e-5  # bisection tolerance used throughout
 

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uautopilot.errors import InvalidInputError, InversionError
-from uautopilot.umodel import (
+from uautopilot.methods.umodel import (
     RootCase,
     RootSolution,
     derivative,

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from uautopilot.errors import InvalidInputError
-from uautopilot.umodel import _ARRAY_OPS, _FLOAT_OPS, RootCase, solve_input
+from uautopilot.methods.umodel import _ARRAY_OPS, _FLOAT_OPS, RootCase, solve_input
 
 N = 60  # plants per family
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uautopilot.controller import Controller
-from uautopilot.design import companion, lqr
-from uautopilot.discretise import zoh
 from uautopilot.errors import InvalidInputError, InversionError
-from uautopilot.ustatespace import (
+from uautopilot.methods.controller import Controller
+from uautopilot.methods.design import companion, lqr
+from uautopilot.methods.discretise import zoh
+from uautopilot.methods.ustatespace import (
     COND_MAX,
     UStateSpaceController,
     UStateSpaceModel,

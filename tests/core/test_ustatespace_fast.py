@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uautopilot.design import companion
-from uautopilot.ustatespace import UStateSpaceController, UStateSpaceModel, invert
+from uautopilot.methods.design import companion
+from uautopilot.methods.ustatespace import UStateSpaceController, UStateSpaceModel, invert
 
 
 def _bits(a: np.ndarray) -> tuple:

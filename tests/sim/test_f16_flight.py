@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavlink_bridge.mission_files import load_mission
 from sim.f16 import F16InitialCondition, F16Sim, linearise
 from sim.f16_flight import F16FlightConfig, fly_f16_mission
-from uautopilot.f16 import state as S
-from uautopilot.f16.autopilot import F16Autopilot, F16Setpoint
-from uautopilot.f16.model import F16LinearModel
-from uautopilot.mission import MavCmd, MavFrame, Mission, MissionError, MissionItem, to_local
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.mission.model import MavCmd, MavFrame, Mission, MissionError, MissionItem, to_local
+from uautopilot.vehicles.f16 import state as S
+from uautopilot.vehicles.f16.autopilot import F16Autopilot, F16Setpoint
+from uautopilot.vehicles.f16.model import F16LinearModel
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 FT = 0.3048

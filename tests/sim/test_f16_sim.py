@@ -18,10 +18,10 @@ from sim.f16 import (
     TrimError,
     trim,
 )
-from uautopilot.discretise import zoh
 from uautopilot.errors import InvalidInputError
-from uautopilot.f16 import state as S
-from uautopilot.mission import HomePosition, geodetic_to_ned
+from uautopilot.methods.discretise import zoh
+from uautopilot.mission.model import HomePosition, geodetic_to_ned
+from uautopilot.vehicles.f16 import state as S
 
 SEA = HomePosition(0.0, 0.0, 0.0)
 EDWARDS = HomePosition(34.9054, -117.8839, 702.0)
@@ -255,7 +255,7 @@ def test_an_untrimmable_start_says_why_and_prints_nothing(capfd):
 _CONSOLE = """
 import jsbsim, sys
 from sim.f16 import F16Sim, F16InitialCondition, TrimError, linearise
-from uautopilot.mission import HomePosition
+from uautopilot.mission.model import HomePosition
 if sys.argv[1] == "bare":
     jsbsim.FGFDMExec(None).set_debug_level(0)  # what the wrapper keeps quiet
 else:

@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 
 from mavlink_bridge.gcs_client import VehicleError
-from mavlink_bridge.mission_files import load_mission
-from mavlink_bridge.sitl import fly_sitl
 from sim.f16_flight import fly_f16_mission
-from uautopilot.mission import MavCmd, MavFrame, Mission, MissionItem
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.cli.sitl import fly_sitl
+from uautopilot.mission.model import MavCmd, MavFrame, Mission, MissionItem
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 FT = 0.3048

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavlink_bridge.mission_files import load_mission
 from sim.flight import FlightConfig, fly_mission
-from uautopilot.mission import to_local
-from uautopilot.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.mission.model import to_local
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 

@@ -10,8 +10,8 @@ import pytest
 
 from sim.quadrotor import QuadrotorSim, WindModel
 from uautopilot.errors import InvalidInputError
-from uautopilot.quadrotor import dynamics as dyn
-from uautopilot.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.vehicles.quadrotor import dynamics as dyn
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 P = THESIS_QUADROTOR
 G = 9.81

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavlink_bridge.mission_files import load_mission
-from mavlink_bridge.sitl import fly_sitl, free_port
 from mavlink_bridge.tlog import TlogReader
 from sim.flight import fly_mission
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.cli.sitl import fly_sitl, free_port
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
@@ -99,7 +99,7 @@ def test_sitl_without_a_mission_ends_both_processes_on_sigterm(tmp_path):
     # used to end only the parent, leaving the simulator and the autopilot running.
     sim_port, gcs_port = free_port(), free_port(socket.SOCK_DGRAM)
     code = (
-        "import sys; from mavlink_bridge.sitl import serve; "
+        "import sys; from uautopilot.cli.sitl import serve; "
         f"sys.exit(serve(sim_port={sim_port}, gcs_urls=('udpout:127.0.0.1:{gcs_port}',)))"
     )
     with open(tmp_path / "serve.log", "w") as log:

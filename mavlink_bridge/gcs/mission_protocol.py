@@ -1,0 +1,685 @@
+"""The vehicle side of the MAVLink mission protocol, sans-IO (no socket, no clock).
+
+``MissionProtocol.handle(msg, peer, now_wall)`` takes a decoded message and returns the messages
+to send; ``tick(now_sim, now_wall)`` runs the upload re-request timer. Times are wall-clock
+seconds given by the caller (ground stations time the protocol on their wall clock).
+
+Upload (ground station -> vehicle): MISSION_COUNT, then the vehicle asks for each item in order
+with MISSION_REQUEST_INT (never the old MISSION_REQUEST: MAVSDK refuses it), re-asking after
+``request_timeout_s`` up to ``max_requests_per_item`` times (MAVSDK gives up on the 6th request
+for one item and after 2.5 s without a request, so the defaults 0.3 s x 5 stay inside both).
+MISSION_ITEM_INT and the legacy MISSION_ITEM (float degrees, rounded to 1e-7 deg) are accepted.
+Each item is validated as it arrives (``uautopilot.mission.model``); an invalid one ends the upload
+with a MISSION_ACK carrying that item's MAV_MISSION_RESULT (UNSUPPORTED_FRAME, UNSUPPORTED,
+INVALID_PARAMn, ...) and a STATUSTEXT saying why. An item with a later seq than expected is
+answered by re-requesting the expected one; an earlier seq (a retransmission) is ignored.
+A second MISSION_COUNT restarts the upload. A retransmitted last item after the final ACK gets
+the same ACK again (the ACK was lost). MISSION_COUNT 0 is a clear.
+
+Double buffer: the uploaded mission replaces the active one only when the last item has been
+validated and the MISSION_ACK ACCEPTED is sent. An upload that times out, is cancelled by the
+ground station (MISSION_ACK from the uploader) or fails validation leaves the previous mission
+active, and a STATUSTEXT says so. ``validator`` (the runtime's vehicle check, e.g. the F-16's
+``check_f16_mission``: reach, fuel, altitudes) runs on the complete mission before it is
+accepted; its MissionError is the MISSION_ACK's result and the STATUSTEXT's reason.
+
+Download: MISSION_REQUEST_LIST -> MISSION_COUNT; every MISSION_REQUEST_INT (and legacy
+MISSION_REQUEST) is answered with MISSION_ITEM_INT, statelessly, so a lost message only costs
+the client a retry, and a client that sends no final ACK (MAVProxy) leaves nothing pending. The
+items go back exactly as they were uploaded (same wire numbering, same integers and floats).
+
+Mission types: only MAV_MISSION_TYPE_MISSION is stored. Fence and rally lists download as empty
+(MISSION_COUNT 0, so QGroundControl's start-up download succeeds); an upload of a non-empty
+fence or rally list is refused with MAV_MISSION_UNSUPPORTED, an empty one and a clear are
+ACCEPTED (there is nothing to store). Partial lists (MISSION_WRITE_PARTIAL_LIST,
+MISSION_REQUEST_PARTIAL_LIST) are answered MAV_MISSION_UNSUPPORTED.
+
+Numbering. ``uautopilot.mission.model.Mission`` keeps home apart and numbers items 1..N. On the wire
+two conventions arrive:
+- PX4 / MAVSDK / QGroundControl-for-PX4: wire seq 0 is the first item; item seq = wire seq + 1.
+- WPL uploads (MAVProxy ``wp load`` sends a QGC WPL 110 file line by line, Mission Planner,
+  ArduPilot): wire seq 0 is the home position; item seq = wire seq.
+Rule: wire item 0 is a WPL home item when it is MAV_CMD_NAV_WAYPOINT (16, or 0 as Mission
+Planner writes home) in MAV_FRAME_GLOBAL (0) with param1..param4 all exactly 0 (no hold time,
+acceptance radius, pass radius or yaw: a home line carries none; MAVSDK sends relative-altitude
+frames and QGroundControl a NaN yaw, so neither matches). A PX4-numbered mission whose first
+item is such a waypoint would lose that item; upload it with a NaN yaw (param4) to avoid that.
+The home item is not flown and does not move the vehicle's home, which comes from the runtime
+(``set_home``), as ArduPilot does; it is kept verbatim and downloaded again at wire seq 0, so a
+MAVProxy ``wp load`` / ``wp save`` round trip and a MAVSDK upload / download round trip both
+give back what was sent. MISSION_CURRENT, MISSION_ITEM_REACHED and MISSION_SET_CURRENT use the
+wire numbering of the active mission: ``to_wire_seq`` / ``from_wire_seq`` convert.
+
+Addressing: only messages whose target_system is ours or 0 and target_component ours or 0 are
+handled; every reply carries the requester's system and component ids as its target.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+
+from mavlink_bridge.gcs.telemetry import statustext
+from mavlink_bridge.link import mavlink
+from uautopilot.errors import InvalidInputError
+from uautopilot.mission.model import (
+    GLOBAL_FRAMES,
+    HomePosition,
+    MavCmd,
+    MavFrame,
+    MavMissionResult,
+    Mission,
+    MissionError,
+    MissionItem,
+    check_item_in_mission,
+)
+
+#: MISSION_ITEM_INT x / y value meaning "not given" (MAVLink); read as NaN.
+INT32_MAX = 2**31 - 1
+_UINT16_MAX = 65535
+
+MISSION_TYPE = mavlink.MAV_MISSION_TYPE_MISSION
+_EMPTY_TYPES = frozenset({mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY})
+
+
+def addressed_to(msg, system_id: int, component_id: int) -> bool:
+    """True if ``msg`` targets this system and component (0 is broadcast, MAVLink's rule)."""
+    target_system = getattr(msg, "target_system", 0)
+    target_component = getattr(msg, "target_component", 0)
+    return target_system in (0, system_id) and target_component in (0, component_id)
+
+
+def sender_of(msg) -> tuple[int, int]:
+    """(system id, component id) that sent a decoded message."""
+    return (msg.get_srcSystem(), msg.get_srcComponent())
+
+
+def _nan_key(value: float):
+    return ("nan",) if math.isnan(value) else value
+
+
+@dataclass(frozen=True, eq=False)
+class WireItem:
+    """One mission item as MISSION_ITEM_INT carries it (without seq and the target fields).
+
+    x, y: the int32 fields (degrees * 1e7 in global frames; INT32_MAX = not given).
+    Equality treats NaN parameters as equal (NaN means "not given").
+    """
+
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+
+    @classmethod
+    def from_message(cls, msg) -> WireItem:
+        """From MISSION_ITEM_INT, or MISSION_ITEM (x, y in float degrees: rounded to 1e-7)."""
+        if msg.get_type() == "MISSION_ITEM_INT":
+            x, y = int(msg.x), int(msg.y)
+        else:
+            x = _legacy_coordinate(msg.x, msg.frame, "x", msg.seq)
+            y = _legacy_coordinate(msg.y, msg.frame, "y", msg.seq)
+        return cls(
+            frame=int(msg.frame),
+            command=int(msg.command),
+            current=int(msg.current),
+            autocontinue=int(msg.autocontinue),
+            param1=float(msg.param1),
+            param2=float(msg.param2),
+            param3=float(msg.param3),
+            param4=float(msg.param4),
+            x=x,
+            y=y,
+            z=float(msg.z),
+        )
+
+    def to_message(self, seq: int, target: tuple[int, int]):
+        """MISSION_ITEM_INT at wire ``seq`` addressed to ``target`` (system, component)."""
+        return mavlink.MAVLink_mission_item_int_message(
+            target[0],
+            target[1],
+            seq,
+            self.frame,
+            self.command,
+            self.current,
+            self.autocontinue,
+            self.param1,
+            self.param2,
+            self.param3,
+            self.param4,
+            self.x,
+            self.y,
+            self.z,
+            MISSION_TYPE,
+        )
+
+    def coordinates(self) -> tuple[float, float]:
+        """(x, y) as ``MissionItem`` holds them: degrees in global frames, NaN if not given."""
+        scale = 1e7 if self.frame in GLOBAL_FRAMES else 1.0
+        return tuple(math.nan if v == INT32_MAX else v / scale for v in (self.x, self.y))
+
+    def to_item(self, seq: int) -> MissionItem:
+        """The validated ``MissionItem`` with item number ``seq`` (raises MissionError)."""
+        x, y = self.coordinates()
+        return MissionItem(
+            seq=seq,
+            frame=self.frame,
+            command=self.command,
+            current=self.current,
+            autocontinue=self.autocontinue,
+            param1=self.param1,
+            param2=self.param2,
+            param3=self.param3,
+            param4=self.param4,
+            x=x,
+            y=y,
+            z=self.z,
+        )
+
+    def is_home(self) -> bool:
+        """True if this item, at wire seq 0, is a WPL home line (see the module docstring)."""
+        return (
+            self.command in (0, MavCmd.NAV_WAYPOINT)
+            and self.frame == MavFrame.GLOBAL
+            and (self.param1, self.param2, self.param3, self.param4) == (0.0, 0.0, 0.0, 0.0)
+        )
+
+    def _key(self) -> tuple:
+        return tuple(_nan_key(v) if isinstance(v, float) else v for v in self._values())
+
+    def _values(self) -> tuple:
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, WireItem):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+
+def _legacy_coordinate(value: float, frame: int, name: str, seq: int) -> int:
+    if math.isnan(value):
+        return INT32_MAX
+    scaled = value * 1e7 if frame in GLOBAL_FRAMES else value
+    if not math.isfinite(scaled) or abs(scaled) >= INT32_MAX:
+        raise MissionError(f"{name} = {value} is out of range", seq=seq, field=name)
+    return round(scaled)
+
+
+@dataclass(frozen=True)
+class SetCurrentResult:
+    """What ``set_current`` did: accepted (the item exists) and the messages to send."""
+
+    accepted: bool
+    messages: list
+
+
+@dataclass
+class _Upload:
+    sender: tuple[int, int]
+    count: int
+    wire: list[WireItem]
+    items: list[MissionItem]
+    has_home_item: bool = False
+    requests: int = 0  # requests sent for the expected seq
+    last_request_wall: float = 0.0
+
+    @property
+    def expected(self) -> int:
+        return len(self.wire)
+
+
+@dataclass(frozen=True)
+class _FinalAck:
+    sender: tuple[int, int]
+    seq: int
+    result: int
+
+
+class MissionProtocol:
+    """Mission upload / download / clear / set-current for one vehicle (see module docstring).
+
+    system_id, component_id: ours (messages for others are ignored).
+    home: the vehicle's home if already known (``set_home`` later otherwise).
+    request_timeout_s: wall time before an unanswered MISSION_REQUEST_INT is sent again.
+    max_requests_per_item: requests for one item before the upload is abandoned.
+    max_items: the most wire items an upload may have (more: MAV_MISSION_NO_SPACE).
+
+    For the runtime: ``active_mission`` (None when there is no mission or no home yet),
+    ``mission_version`` (changes whenever the active mission does), ``set_home``,
+    ``take_requested_current`` (an item the ground station asked to fly next), the progress
+    messages ``mission_current_msg`` / ``item_reached_msg``, and ``set_current`` for the
+    commander's MAV_CMD_DO_SET_MISSION_CURRENT.
+    """
+
+    HANDLES = frozenset(
+        {
+            "MISSION_COUNT",
+            "MISSION_ITEM_INT",
+            "MISSION_ITEM",
+            "MISSION_REQUEST_LIST",
+            "MISSION_REQUEST_INT",
+            "MISSION_REQUEST",
+            "MISSION_ACK",
+            "MISSION_CLEAR_ALL",
+            "MISSION_SET_CURRENT",
+            "MISSION_WRITE_PARTIAL_LIST",
+            "MISSION_REQUEST_PARTIAL_LIST",
+        }
+    )
+
+    def __init__(
+        self,
+        *,
+        system_id: int = 1,
+        component_id: int = 1,
+        home: HomePosition | None = None,
+        request_timeout_s: float = 0.3,
+        max_requests_per_item: int = 5,
+        max_items: int = 500,
+        validator: Callable[[Mission], None] | None = None,
+    ):
+        if not (isinstance(request_timeout_s, int | float) and request_timeout_s > 0):
+            raise InvalidInputError(
+                f"request_timeout_s = {request_timeout_s!r}: give a wall time in s > 0"
+            )
+        if not (isinstance(max_requests_per_item, int) and max_requests_per_item >= 1):
+            raise InvalidInputError(
+                f"max_requests_per_item = {max_requests_per_item!r}: give an integer >= 1"
+            )
+        if not (isinstance(max_items, int) and 1 <= max_items <= _UINT16_MAX):
+            raise InvalidInputError(f"max_items = {max_items!r}: give an integer in [1, 65535]")
+        if home is not None and not isinstance(home, HomePosition):
+            raise InvalidInputError(f"home must be a HomePosition or None, got {home!r}")
+        self.system_id = system_id
+        self.component_id = component_id
+        self.request_timeout_s = float(request_timeout_s)
+        self.max_requests_per_item = max_requests_per_item
+        self.max_items = max_items
+        self._home = home
+        self.validator = validator
+        self._wire: tuple[WireItem, ...] = ()
+        self._items: tuple[MissionItem, ...] = ()
+        self._has_home_item = False
+        self._mission: Mission | None = None
+        self._version = 0
+        self._upload: _Upload | None = None
+        self._final_ack: _FinalAck | None = None
+        self._current: int | None = None
+        self._state = mavlink.MISSION_STATE_NOT_STARTED
+        self._requested_current: int | None = None
+
+    # -- what the runtime reads -----------------------------------------------------------
+
+    @property
+    def active_mission(self) -> Mission | None:
+        """The mission to fly, or None (no items, or no home position known yet)."""
+        return self._mission
+
+    @property
+    def mission_version(self) -> int:
+        """Increments on every accepted upload, clear, or home change that changes the mission."""
+        return self._version
+
+    @property
+    def item_count(self) -> int:
+        """Number of mission items (home excluded); can be > 0 while active_mission is None
+        because the home is not known yet."""
+        return len(self._items)
+
+    @property
+    def wire_count(self) -> int:
+        """MISSION_COUNT of a download: the items plus the WPL home item if one was uploaded."""
+        return len(self._wire)
+
+    @property
+    def has_home_item(self) -> bool:
+        """True if the active mission came in WPL numbering (wire seq 0 = home)."""
+        return self._has_home_item
+
+    @property
+    def home(self) -> HomePosition | None:
+        return self._home
+
+    @property
+    def upload_in_progress(self) -> bool:
+        return self._upload is not None
+
+    @property
+    def current_seq(self) -> int | None:
+        """The current item (1..N) as last reported or requested; None without a mission."""
+        return self._current
+
+    def to_wire_seq(self, seq: int) -> int:
+        """Wire seq of mission item ``seq`` (1..N; 0 = home only in WPL numbering)."""
+        low = 0 if self._has_home_item else 1
+        if isinstance(seq, bool) or not isinstance(seq, int) or not low <= seq <= len(self._items):
+            raise InvalidInputError(
+                f"mission item {seq!r} does not exist: the mission has items 1..{len(self._items)}"
+            )
+        return seq if self._has_home_item else seq - 1
+
+    def from_wire_seq(self, wire_seq: int) -> int:
+        """Mission item number of wire ``wire_seq`` (0 = home in WPL numbering)."""
+        if (
+            isinstance(wire_seq, bool)
+            or not isinstance(wire_seq, int)
+            or not 0 <= wire_seq < len(self._wire)
+        ):
+            raise InvalidInputError(
+                f"wire seq {wire_seq!r} does not exist: the mission has wire items "
+                f"0..{len(self._wire) - 1}"
+            )
+        return wire_seq if self._has_home_item else wire_seq + 1
+
+    def set_home(self, home: HomePosition) -> list:
+        """The vehicle's home (origin of the local frame); rebuilds the active mission.
+
+        Returns messages to send: a STATUSTEXT if the mission does not fit the new home (an
+        absolute-altitude takeoff not above it) and was therefore cleared.
+        """
+        if not isinstance(home, HomePosition):
+            raise InvalidInputError(f"set_home needs a HomePosition, got {home!r}")
+        if home == self._home:
+            return []
+        self._home = home
+        if not self._items:
+            return []
+        try:
+            self._mission = Mission(home=home, items=self._items)
+        except MissionError as exc:
+            self._install((), (), has_home_item=False)
+            return statustext(
+                mavlink.MAV_SEVERITY_ERROR, f"Mission cleared: it does not fit the new home: {exc}"
+            )
+        self._version += 1
+        return []
+
+    def take_requested_current(self) -> int | None:
+        """The item (1..N) a ground station asked to fly next, once; None if none asked."""
+        seq, self._requested_current = self._requested_current, None
+        return seq
+
+    def mission_current_msg(
+        self, seq: int | None = None, state: int | None = None, mission_mode: int = 0
+    ):
+        """MISSION_CURRENT for the progress report; records ``seq`` (1..N) and ``state``.
+
+        state: a MISSION_STATE (NOT_STARTED, ACTIVE, PAUSED, COMPLETE); None keeps the last.
+        total is the number of items (home excluded, as MAVLink asks). Without a mission:
+        seq 0, total 65535, MISSION_STATE_NO_MISSION.
+        """
+        if seq is not None:
+            self.to_wire_seq(seq)  # validates
+            self._current = seq
+        if state is not None:
+            self._state = int(state)
+        if not self._items:
+            return mavlink.MAVLink_mission_current_message(
+                0, _UINT16_MAX, mavlink.MISSION_STATE_NO_MISSION, mission_mode
+            )
+        current = self._current if self._current is not None else 1
+        return mavlink.MAVLink_mission_current_message(
+            self.to_wire_seq(current), len(self._items), self._state, mission_mode
+        )
+
+    def item_reached_msg(self, seq: int):
+        """MISSION_ITEM_REACHED for mission item ``seq`` (1..N), in wire numbering."""
+        return mavlink.MAVLink_mission_item_reached_message(self.to_wire_seq(seq))
+
+    def set_current(self, wire_seq: int, requester: tuple[int, int] = (0, 0)) -> SetCurrentResult:
+        """Make wire item ``wire_seq`` the next to fly (MISSION_SET_CURRENT, MAV_CMD 224).
+
+        WPL numbering: wire 0 (home) means the first item, as ArduPilot reads it. Accepted:
+        ``take_requested_current`` returns it and the reply is a MISSION_CURRENT with it. Not
+        accepted (no mission, no such item): the reply is a STATUSTEXT and the unchanged
+        MISSION_CURRENT. ``requester`` is unused on the wire (MISSION_CURRENT has no target).
+        """
+        del requester
+        if not self._items:
+            text = f"MISSION_SET_CURRENT {wire_seq}: no mission on the vehicle"
+            return SetCurrentResult(False, [*self._warn(text), self.mission_current_msg()])
+        if not (isinstance(wire_seq, int) and 0 <= wire_seq < len(self._wire)):
+            text = (
+                f"MISSION_SET_CURRENT {wire_seq}: no such item; the mission has wire items "
+                f"0..{len(self._wire) - 1}"
+            )
+            return SetCurrentResult(False, [*self._warn(text), self.mission_current_msg()])
+        seq = max(self.from_wire_seq(wire_seq), 1)
+        self._current = seq
+        self._requested_current = seq
+        return SetCurrentResult(True, [self.mission_current_msg()])
+
+    # -- protocol ---------------------------------------------------------------------------
+
+    def handle(self, msg, peer, now_wall: float) -> list:
+        """Messages to send in answer to ``msg`` (one of HANDLES).
+
+        ``peer`` (the address it came from) is not used: transfers are told apart by the
+        sender's system and component ids, which the replies target.
+        """
+        del peer
+        kind = msg.get_type()
+        if kind not in self.HANDLES or not addressed_to(msg, self.system_id, self.component_id):
+            return []
+        sender = sender_of(msg)
+        if kind == "MISSION_COUNT":
+            return self._on_count(msg, sender, now_wall)
+        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            return self._on_item(msg, sender, now_wall)
+        if kind == "MISSION_REQUEST_LIST":
+            return self._on_request_list(msg, sender)
+        if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            return self._on_request(msg, sender)
+        if kind == "MISSION_ACK":
+            return self._on_ack(msg, sender)
+        if kind == "MISSION_CLEAR_ALL":
+            return self._on_clear(msg, sender)
+        if kind == "MISSION_SET_CURRENT":
+            return self.set_current(int(msg.seq), sender).messages
+        return [
+            self._ack(sender, MavMissionResult.UNSUPPORTED, getattr(msg, "mission_type", 0)),
+            *self._warn(f"{kind} is not supported; transfer the whole mission"),
+        ]
+
+    def tick(self, now_sim: float, now_wall: float) -> list:
+        """Re-request an unanswered item, or abandon the upload after the last retry."""
+        del now_sim
+        up = self._upload
+        if up is None or now_wall - up.last_request_wall < self.request_timeout_s:
+            return []
+        if up.requests < self.max_requests_per_item:
+            return [self._request(up, now_wall)]
+        self._upload = None
+        return [
+            self._ack(up.sender, MavMissionResult.OPERATION_CANCELLED),
+            *self._warn(
+                f"Mission upload timed out ({self._kept()}): no item {up.expected} of "
+                f"{up.count} after {up.requests} requests"
+            ),
+        ]
+
+    # -- handlers -------------------------------------------------------------------------
+
+    def _on_count(self, msg, sender, now_wall: float) -> list:
+        mission_type = msg.mission_type
+        count = int(msg.count)
+        if mission_type != MISSION_TYPE:
+            if count == 0 and mission_type in _EMPTY_TYPES:
+                return [self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
+            return [
+                self._ack(sender, MavMissionResult.UNSUPPORTED, mission_type),
+                *self._warn(f"mission type {mission_type} is not supported (no fence or rally)"),
+            ]
+        # a MISSION_COUNT repeated before any item came (our request was lost) is no restart
+        restarted = self._upload is not None and self._upload.expected > 0
+        self._upload = None
+        if count == 0:
+            self._clear()
+            return [self._ack(sender, MavMissionResult.ACCEPTED)]
+        if count > self.max_items:
+            return [
+                self._ack(sender, MavMissionResult.NO_SPACE),
+                *self._warn(f"Mission of {count} items refused: at most {self.max_items}"),
+            ]
+        self._final_ack = None
+        self._upload = _Upload(sender=sender, count=count, wire=[], items=[])
+        out = [self._request(self._upload, now_wall)]
+        if restarted:
+            out += statustext(mavlink.MAV_SEVERITY_INFO, "Mission upload restarted")
+        return out
+
+    def _on_item(self, msg, sender, now_wall: float) -> list:
+        up = self._upload
+        seq = int(msg.seq)
+        if getattr(msg, "mission_type", MISSION_TYPE) != MISSION_TYPE:
+            return []
+        if up is None or sender != up.sender:
+            last = self._final_ack
+            if up is None and last is not None and last.sender == sender and last.seq == seq:
+                return [self._ack(sender, last.result)]  # our final ACK was lost
+            return []
+        if seq < up.expected:
+            return []  # a retransmission of an item we have
+        if seq > up.expected:
+            if up.requests >= self.max_requests_per_item:
+                return []  # tick abandons the upload
+            return [self._request(up, now_wall)]
+        try:
+            wire = WireItem.from_message(msg)
+            if seq == 0 and wire.is_home():
+                x, y = wire.coordinates()
+                HomePosition(lat_deg=x, lon_deg=y, alt_amsl_m=wire.z)  # validates
+                up.has_home_item = True
+            else:
+                item = wire.to_item(seq if up.has_home_item else seq + 1)
+                if self._home is not None:
+                    check_item_in_mission(item, len(up.items), self._home)
+                up.items.append(item)
+        except MissionError as exc:
+            return self._fail(up, seq, exc)
+        up.wire.append(wire)
+        if up.expected < up.count:
+            up.requests = 0
+            return [self._request(up, now_wall)]
+        return self._finish(up)
+
+    def _finish(self, up: _Upload) -> list:
+        items = tuple(up.items)
+        last = up.count - 1
+        if self._home is not None and items:
+            try:
+                mission = Mission(home=self._home, items=items)
+            except MissionError as exc:
+                return self._fail(up, last, exc)
+            if self.validator is not None:
+                try:
+                    self.validator(mission)
+                except MissionError as exc:  # the vehicle cannot fly it: the item and reason
+                    return self._fail(up, last, exc, whole=True)
+        self._upload = None
+        self._install(tuple(up.wire), items, up.has_home_item)
+        self._final_ack = _FinalAck(up.sender, last, MavMissionResult.ACCEPTED)
+        note = " (home item at 0 kept for download)" if up.has_home_item else ""
+        return [
+            self._ack(up.sender, MavMissionResult.ACCEPTED),
+            *statustext(mavlink.MAV_SEVERITY_INFO, f"Mission accepted: {len(items)} items{note}"),
+        ]
+
+    def _fail(self, up: _Upload, seq: int, exc: MissionError, whole: bool = False) -> list:
+        self._upload = None
+        result = exc.mav_mission_result
+        self._final_ack = _FinalAck(up.sender, seq, result)
+        if whole:  # the vehicle's check of the whole mission (its text names the item)
+            text = f"Mission rejected ({self._kept()}): {exc}"
+        else:
+            detail = exc.detail if exc.seq is not None else str(exc)
+            text = f"Mission rejected ({self._kept()}): wire item {seq}: {detail}"
+        # the reason first: a ground station that stops at the ACK has already read it
+        return [*self._warn(text), self._ack(up.sender, result)]
+
+    def _on_request_list(self, msg, sender) -> list:
+        mission_type = msg.mission_type
+        if mission_type == MISSION_TYPE:
+            count = len(self._wire)
+        elif mission_type in _EMPTY_TYPES:
+            count = 0
+        else:
+            return [self._ack(sender, MavMissionResult.UNSUPPORTED, mission_type)]
+        return [mavlink.MAVLink_mission_count_message(sender[0], sender[1], count, mission_type)]
+
+    def _on_request(self, msg, sender) -> list:
+        mission_type = msg.mission_type
+        seq = int(msg.seq)
+        if mission_type == MISSION_TYPE and seq < len(self._wire):
+            return [self._wire[seq].to_message(seq, sender)]
+        return [self._ack(sender, MavMissionResult.INVALID_SEQUENCE, mission_type)]
+
+    def _on_ack(self, msg, sender) -> list:
+        up = self._upload
+        if up is None or sender != up.sender or msg.type == MavMissionResult.ACCEPTED:
+            return []  # the end of a download, or nothing to do
+        self._upload = None
+        return self._warn(
+            f"Mission upload cancelled by the ground station ({self._kept()}), result {msg.type}"
+        )
+
+    def _on_clear(self, msg, sender) -> list:
+        mission_type = msg.mission_type
+        if mission_type in (MISSION_TYPE, mavlink.MAV_MISSION_TYPE_ALL):
+            self._upload = None
+            self._final_ack = None
+            self._clear()
+            return [self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
+        if mission_type in _EMPTY_TYPES:
+            return [self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
+        return [self._ack(sender, MavMissionResult.UNSUPPORTED, mission_type)]
+
+    # -- helpers --------------------------------------------------------------------------
+
+    def _install(
+        self, wire: tuple[WireItem, ...], items: tuple[MissionItem, ...], has_home_item: bool
+    ) -> None:
+        self._wire = wire
+        self._items = items
+        self._has_home_item = has_home_item
+        self._mission = (
+            Mission(home=self._home, items=items) if items and self._home is not None else None
+        )
+        self._current = 1 if items else None
+        self._state = mavlink.MISSION_STATE_NOT_STARTED
+        self._requested_current = None
+        self._version += 1
+
+    def _clear(self) -> None:
+        self._install((), (), has_home_item=False)
+
+    def _kept(self) -> str:
+        if self._items:
+            return f"previous mission ({len(self._items)} items) kept"
+        return "no mission loaded"
+
+    def _request(self, up: _Upload, now_wall: float):
+        up.requests += 1
+        up.last_request_wall = now_wall
+        return mavlink.MAVLink_mission_request_int_message(
+            up.sender[0], up.sender[1], up.expected, MISSION_TYPE
+        )
+
+    @staticmethod
+    def _ack(target: tuple[int, int], result: int, mission_type: int = MISSION_TYPE):
+        return mavlink.MAVLink_mission_ack_message(target[0], target[1], int(result), mission_type)
+
+    @staticmethod
+    def _warn(text: str) -> list:
+        return statustext(mavlink.MAV_SEVERITY_WARNING, text)

@@ -1,0 +1,361 @@
+"""The ``uautopilot`` command line: the one edge of this package that prints.
+
+Subcommands import what they need lazily, so importing this module pulls in no simulator,
+MAVLink or rerun code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+
+def _cmd_thesis(args: argparse.Namespace) -> int:
+    from uautopilot.thesis.table import collect_rows, format_table
+
+    rows = collect_rows()
+    print(format_table(rows))
+    return 0 if all(r.ok for r in rows) else 1
+
+
+def _vector3(text: str) -> tuple[float, float, float]:
+    try:
+        parts = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        parts = ()
+    if len(parts) != 3 or not all(math.isfinite(v) for v in parts):
+        raise argparse.ArgumentTypeError(f"{text!r}: give three numbers N,E,D, e.g. 2,0,0")
+    return parts
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a number > 0")
+    return value
+
+
+def _print_summary(summary, as_json: bool) -> None:
+    data = summary.as_dict()
+    if as_json:
+        print(json.dumps(data))
+        return
+    print(f"mission {'completed' if summary.completed else 'NOT completed'}: {summary.reason}")
+    print(f"  items reached          {summary.items_reached} / {summary.items_total}")
+    print(f"  flight time            {summary.flight_time_s:.2f} s")
+    print(
+        f"  cross-track RMS / max  {summary.cross_track_rms_m:.4f} / "
+        f"{summary.cross_track_max_m:.4f} m (straight legs)"
+    )
+    print(f"  max tilt               {summary.max_tilt_deg:.1f} deg")
+    print(f"  motor saturation       {100 * summary.saturation_share:.2f} % of steps")
+    print(f"  motor command range    {summary.u_min_v2:.1f} .. {summary.u_max_v2:.1f} V^2")
+
+
+def _cmd_fly_f16(args: argparse.Namespace) -> int:
+    from sim.f16_flight import F16FlightConfig, fly_f16_mission
+    from uautopilot.cli.mission_files import load_mission
+    from uautopilot.errors import UAutopilotError
+
+    try:
+        mission = load_mission(args.mission)
+        config = F16FlightConfig(
+            height_m=args.height_m, airspeed_m_s=args.airspeed, timeout_s=args.timeout
+        )
+        result = fly_f16_mission(mission, config)
+    except UAutopilotError as exc:
+        print(f"uautopilot fly: {exc}", file=sys.stderr)
+        return 2
+    return _print_f16_summary(result.summary, args.json)
+
+
+def _print_f16_summary(s, as_json: bool) -> int:
+    """Print an F16FlightSummary; 0 if the mission completed, else 1."""
+    if as_json:
+        print(json.dumps(s.as_dict()))
+    else:
+        print(f"mission {'completed' if s.completed else 'NOT completed'}: {s.reason}")
+        print(
+            f"  waypoints reached      {s.waypoints_reached} / {s.waypoints_total} "
+            f"(worst {s.max_waypoint_distance_m:.0f} m from one)"
+        )
+        print(f"  altitude error         {s.max_waypoint_altitude_error_m:.1f} m at waypoints")
+        print(f"  cruise airspeed error  {s.max_cruise_airspeed_error_pct:.2f} %")
+        print(f"  max alpha / bank       {s.max_alpha_deg:.1f} / {s.max_bank_deg:.1f} deg")
+        print(f"  load factor            {s.min_nz_g:.2f} .. {s.max_nz_g:.2f} g")
+        print(f"  lowest height AGL      {s.min_height_agl_m:.0f} m")
+        print(f"  fuel                   {s.fuel_start_kg:.0f} -> {s.fuel_end_kg:.0f} kg")
+        print(
+            f"  flight time            {s.sim_time_s:.0f} s ({s.real_time_factor:.0f}x real time)"
+        )
+    return 0 if s.completed else 1
+
+
+def _cmd_fly(args: argparse.Namespace) -> int:
+    if args.vehicle == "f16":
+        return _cmd_fly_f16(args)
+    from sim.flight import FlightConfig, fly_mission
+    from sim.quadrotor import WindModel
+    from uautopilot.cli.mission_files import load_mission
+    from uautopilot.errors import UAutopilotError
+    from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
+
+    try:
+        mission = load_mission(args.mission)
+        plant = THESIS_QUADROTOR.with_mismatch(
+            mass_scale=args.mass_scale, inertia_scale=args.inertia_scale
+        )
+        wind = None
+        if args.wind is not None or args.gust_std is not None:
+            gust = args.gust_std if args.gust_std is not None else 0.0
+            wind = WindModel(
+                mean_ned_mps=args.wind or (0.0, 0.0, 0.0),
+                gust_std_ned_mps=(gust, gust, gust / 2),
+                seed=args.seed,
+            )
+        config = FlightConfig(
+            control_hz=args.control_hz,
+            physics_hz=args.physics_hz,
+            plant_params=plant,
+            wind=wind,
+            timeout_s=args.timeout,
+        )
+        recording = None
+        if args.rrd:
+            from mavlink_bridge.flight_recording import FlightRecording
+
+            recording = FlightRecording(args.rrd, mission)
+        result = fly_mission(
+            mission, config, observer=recording.observe if recording is not None else None
+        )
+        if recording is not None:
+            recording.close()
+        if args.trajectory:
+            result.save(args.trajectory)
+    except UAutopilotError as exc:
+        print(f"uautopilot fly: {exc}", file=sys.stderr)
+        return 2
+    _print_summary(result.summary, args.json)
+    return 0 if result.summary.completed else 1
+
+
+def _cmd_sitl(args: argparse.Namespace) -> int:
+    from mavlink_bridge.gcs_client import VehicleError
+    from mavlink_bridge.link import LinkError
+    from uautopilot.cli.mission_files import load_mission
+    from uautopilot.cli.sitl import fly_sitl, serve
+    from uautopilot.errors import UAutopilotError
+
+    if args.mission is None:
+        print(
+            "uautopilot sitl: simulator on tcp 127.0.0.1:4560, autopilot streaming to udp "
+            "127.0.0.1:14550 and :14540; connect a ground station (Ctrl-C to stop)",
+            flush=True,
+        )
+        return serve(speed_factor=args.speed_factor if args.speed_factor is not None else 1.0)
+    try:
+        mission = load_mission(args.mission)
+        log = sys.stderr if args.verbose else None
+        tlog = args.tlog
+        if args.rrd and not tlog:
+            tlog = str(Path(args.rrd).with_suffix(".tlog"))
+        result = fly_sitl(
+            mission,
+            speed_factor=args.speed_factor,
+            timeout_s=args.timeout,
+            tlog_path=tlog,
+            controller_rrd_path=str(Path(args.rrd).with_suffix(".controller.rrd"))
+            if args.rrd
+            else None,
+            log=log,
+            vehicle=args.vehicle,
+        )
+        if args.rrd:
+            from mavlink_bridge.dashboard import DashboardOptions, new_recording, replay_tlog
+
+            rec = new_recording()
+            rec.save(args.rrd)
+            replay_tlog(tlog, rec, DashboardOptions(mission=mission))
+            rec.flush()
+    except UAutopilotError as exc:
+        print(f"uautopilot sitl: {exc}", file=sys.stderr)
+        return 2
+    except (VehicleError, LinkError) as exc:
+        print(f"uautopilot sitl: {exc}", file=sys.stderr)
+        return 1
+    if args.vehicle == "f16":
+        return _print_f16_summary(result.summary, args.json)
+    _print_summary(result.summary, args.json)
+    return 0 if result.summary.completed else 1
+
+
+#: Subcommands that are whole programs of their own (their options are theirs).
+_PROGRAMS = {
+    "sim": "sim.server",
+    "run": "mavlink_bridge.runtime",
+    "dashboard": "uautopilot.cli.dashboard",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="uautopilot",
+        description="Offboard autopilot built on U-model control, spoken to over MAVLink.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    thesis = sub.add_parser(
+        "thesis", help="reproduce the thesis's numbers and print quantity/thesis/ours/verdict"
+    )
+    thesis.set_defaults(func=_cmd_thesis)
+
+    fly = sub.add_parser(
+        "fly",
+        help="fly a mission in process (simulator + navigator + controller, no sockets)",
+        description="Fly MISSION (.plan, .waypoints or .txt) with the quadrotor simulator and "
+        "the U-state-space controller in one process; print the summary. Exit 0 only if the "
+        "mission completed.",
+    )
+    fly.add_argument("mission", help="mission file: QGC .plan or QGC WPL 110 .waypoints/.txt")
+    fly.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    fly.add_argument(
+        "--vehicle",
+        choices=("quadrotor", "f16"),
+        default="quadrotor",
+        help="the Python quadrotor (default) or JSBSim's F-16",
+    )
+    fly.add_argument(
+        "--height-m",
+        type=_positive,
+        default=3048.0,
+        help="F-16: start height above home, m (3048 = 10,000 ft)",
+    )
+    fly.add_argument(
+        "--airspeed",
+        type=_positive,
+        default=None,
+        help="F-16: start airspeed, m/s (default: the cruise speed)",
+    )
+    fly.add_argument("--control-hz", type=_positive, default=250.0, help="control rate (250)")
+    fly.add_argument("--physics-hz", type=_positive, default=1000.0, help="physics rate (1000)")
+    fly.add_argument(
+        "--wind", type=_vector3, default=None, metavar="N,E,D", help="constant wind in m/s, NED"
+    )
+    fly.add_argument(
+        "--gust-std",
+        type=float,
+        default=None,
+        metavar="M_S",
+        help="gust standard deviation in m/s (horizontal; half of it vertical)",
+    )
+    fly.add_argument("--seed", type=int, default=0, help="gust random seed")
+    fly.add_argument(
+        "--mass-scale",
+        type=_positive,
+        default=1.0,
+        help="true mass / the controller's (mismatch), e.g. 1.3",
+    )
+    fly.add_argument(
+        "--inertia-scale",
+        type=_vector3,
+        default=(1.0, 1.0, 1.0),
+        metavar="X,Y,Z",
+        help="true inertia / the controller's, per axis",
+    )
+    fly.add_argument(
+        "--timeout",
+        type=_positive,
+        default=None,
+        help="simulated-time limit in s (default: 3x the mission's duration)",
+    )
+    fly.add_argument(
+        "--trajectory",
+        default=None,
+        metavar="FILE",
+        help="write the trajectory to FILE.csv or FILE.npz",
+    )
+    fly.add_argument(
+        "--rrd",
+        default=None,
+        metavar="FILE.rrd",
+        help="record the flight for rerun (same entity paths as `dashboard`, plus "
+        "the controller's internals)",
+    )
+    fly.set_defaults(func=_cmd_fly)
+
+    sub.add_parser(
+        "sim", help="the lockstep simulator server (TCP 4560); see sim --help", add_help=False
+    )
+    sub.add_parser("run", help="the offboard autopilot runtime; see run --help", add_help=False)
+    sub.add_parser(
+        "dashboard",
+        help="a live MAVLink stream or a .tlog in rerun; see dashboard --help",
+        add_help=False,
+    )
+    sitl = sub.add_parser(
+        "sitl",
+        help="simulator + autopilot as two processes over MAVLink; with MISSION, fly it",
+        description="Start the simulator and the autopilot as two processes talking MAVLink. "
+        "With MISSION: upload it through the mission protocol, arm, fly, land, print the "
+        "same summary as `uautopilot fly` (exit 0 only if the mission completed). Without: "
+        "wait for an external ground station on the PX4 SITL ports until Ctrl-C.",
+    )
+    sitl.add_argument("mission", nargs="?", default=None, help="mission file (.plan, .waypoints)")
+    sitl.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    sitl.add_argument(
+        "--speed-factor",
+        type=_positive,
+        default=None,
+        help="pace the simulation at this multiple of real time (default: "
+        "lockstep as fast as possible with a mission, 1 without)",
+    )
+    sitl.add_argument(
+        "--timeout", type=_positive, default=None, help="wall-clock limit in s for the flight (600)"
+    )
+    sitl.add_argument(
+        "--tlog",
+        default=None,
+        metavar="FILE.tlog",
+        help="write the autopilot's MAVLink telemetry log",
+    )
+    sitl.add_argument(
+        "--rrd",
+        default=None,
+        metavar="FILE.rrd",
+        help="record the flight for rerun (from its .tlog: kept beside FILE.rrd "
+        "unless --tlog names another); the autopilot writes the controller's internals to "
+        "FILE.controller.rrd",
+    )
+    sitl.add_argument("--verbose", action="store_true", help="show the processes' output")
+    sitl.add_argument(
+        "--vehicle",
+        choices=("quadrotor", "f16"),
+        default="quadrotor",
+        help="the quadrotor (default) or JSBSim's F-16 (starts trimmed at 10,000 ft over home, "
+        "flies the mission and orbits)",
+    )
+    sitl.set_defaults(func=_cmd_sitl)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in _PROGRAMS:
+        import importlib
+
+        return importlib.import_module(_PROGRAMS[argv[0]]).main(argv[1:])
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "func"):
+        parser.print_help()
+        return 2
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

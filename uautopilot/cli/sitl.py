@@ -1,0 +1,392 @@
+"""``uautopilot sitl``: the simulator and the autopilot as two processes over MAVLink.
+
+With a mission file this is a ground station too: it uploads the mission with the mission
+protocol, arms, starts AUTO/MISSION, watches the progress until the vehicle has landed and
+disarmed, stops both processes and prints the same summary as ``uautopilot fly``, computed from
+what the simulator simulated and what the autopilot recorded. Without one it runs both until
+interrupted, for an external ground station (QGroundControl, MAVProxy, MAVSDK) on the PX4
+SITL ports. Either process dying is reported by name, and the command exits non-zero.
+
+``vehicle="f16"``: the simulator serves JSBSim's F-16 trimmed in level flight over home
+(``height_m`` above it, the cruise airspeed, heading towards the first waypoint, as ``uautopilot
+fly --vehicle f16`` starts it), the autopilot flies it with the F-16 stack at 100 Hz; the ground
+station uploads (the autopilot checks the mission for the aircraft and may refuse it with the
+reason), arms (engages the autopilot) and starts the mission, and the flight ends
+``orbit_after_s`` of wall time after the last item was reached (the aircraft orbits). The summary
+is ``sim.f16_flight``'s ``F16FlightSummary``, computed from the simulator's true states.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mavlink_bridge.gcs_client import GroundStation, VehicleError
+from uautopilot.mission.metrics import FlightSummary, summarise
+from uautopilot.mission.model import MavCmd, Mission, to_local
+
+
+class Stopped(VehicleError):
+    """SIGTERM arrived: the command stops, ending both processes first."""
+
+
+@contextmanager
+def _stop_on_sigterm():
+    """Inside: the first SIGTERM raises ``Stopped`` (so the ``finally`` that ends the two
+    processes runs; Python's default would end this process and leave them running), later
+    ones are ignored while that happens. Only in the main thread, where signals are handled."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    raised = False
+
+    def handler(signum, frame) -> None:
+        nonlocal raised
+        if not raised:
+            raised = True
+            raise Stopped("stopped by SIGTERM")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@dataclass(frozen=True)
+class SitlResult:
+    summary: FlightSummary  # F16FlightSummary for the F-16
+    sim_record: dict
+    autopilot_record: dict
+    statustext: tuple[str, ...]
+
+
+def free_port(kind: int = socket.SOCK_STREAM) -> int:
+    """A port free on 127.0.0.1 right now (TCP or UDP)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _python_main(module: str, args: list[str], log, cpu: int | None = None) -> subprocess.Popen:
+    # pinned after the imports: the two start-ups (~1.5 s of CPU each) still run side by side
+    pin = f"import os; os.sched_setaffinity(0, {{{cpu}}}); " if cpu is not None else ""
+    code = f"import sys; from {module} import main; {pin}sys.exit(main(sys.argv[1:]))"
+    return subprocess.Popen(
+        [sys.executable, "-c", code, *args], stdout=log, stderr=log, stdin=subprocess.DEVNULL
+    )
+
+
+def lockstep_cpu() -> int | None:
+    """The CPU to run both lockstep processes on (the highest this process may use), or None
+    where the OS has no CPU affinity.
+
+    In lockstep the simulator and the autopilot take turns (each waits for the other's
+    message), so one CPU costs them no parallelism, and it spares every step two cross-CPU
+    wake-ups: on the 2-vCPU development VM a box flight ran at 13.5x real time with both on one
+    CPU against 5-10x when the scheduler spread them (bench/bench_sitl.py, bench/README.md),
+    and also with two busy processes competing for the CPUs (the scheduler moves those)."""
+    if not hasattr(os, "sched_getaffinity"):
+        return None
+    cpus = os.sched_getaffinity(0)
+    return max(cpus) if cpus else None
+
+
+class _Processes:
+    """The two processes; ``check`` names one that has died. ``cpu``: run both on it."""
+
+    def __init__(self, sim_args: list[str], ap_args: list[str], log, cpu: int | None = None):
+        self.sim = _python_main("sim.server", sim_args, log, cpu)
+        self.autopilot = _python_main("mavlink_bridge.runtime", ap_args, log, cpu)
+
+    def check(self) -> None:
+        for name, proc in (("simulator", self.sim), ("autopilot", self.autopilot)):
+            code = proc.poll()
+            if code is not None:
+                raise VehicleError(f"the {name} process exited with status {code}")
+
+    def stop(self) -> None:
+        for proc in (self.autopilot, self.sim):
+            if proc.poll() is None:
+                proc.terminate()
+        for proc in (self.autopilot, self.sim):
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(5)
+
+
+def fly_sitl(
+    mission: Mission,
+    *,
+    workdir: str | None = None,
+    speed_factor: float | None = None,
+    timeout_s: float | None = None,
+    tlog_path: str | None = None,
+    controller_rrd_path: str | None = None,
+    log=None,
+    vehicle: str = "quadrotor",
+    height_m: float = 3048.0,
+    orbit_after_s: float = 0.5,
+    one_cpu: bool = True,
+) -> SitlResult:
+    """Fly ``mission`` over MAVLink lockstep with the simulator and autopilot as processes
+    (``vehicle``: "quadrotor" or "f16", see the module docstring). ``one_cpu``: run the two
+    processes on one CPU when they run as fast as they can (no ``speed_factor``), see
+    ``lockstep_cpu``."""
+    if vehicle not in ("quadrotor", "f16"):
+        raise VehicleError(f"vehicle {vehicle!r}: give 'quadrotor' or 'f16'")
+    f16 = vehicle == "f16"
+    h = mission.home
+    home = f"{h.lat_deg!r},{h.lon_deg!r},{h.alt_amsl_m!r}"
+    with tempfile.TemporaryDirectory(dir=workdir) as tmp:
+        sim_rec, ap_rec = Path(tmp, "sim.npz"), Path(tmp, "autopilot.npz")
+        sim_port, gcs_port = free_port(), free_port(socket.SOCK_DGRAM)
+        sim_args = [
+            "--port",
+            str(sim_port),
+            "--home",
+            home,
+            "--record",
+            str(sim_rec),
+            "--accept-timeout",
+            "30",
+        ]
+        if f16:
+            sim_args += ["--vehicle", "f16", "--height", repr(float(height_m))]
+            sim_args += ["--heading-deg", repr(_first_heading_deg(mission))]
+        if speed_factor is not None:
+            sim_args += ["--speed-factor", str(speed_factor)]
+        ap_args = [
+            "--sim",
+            f"tcp:127.0.0.1:{sim_port}",
+            "--gcs",
+            f"udpout:127.0.0.1:{gcs_port}",
+            "--home",
+            home,
+            "--record",
+            str(ap_rec),
+        ]
+        if f16:
+            ap_args += ["--vehicle", "f16"]
+        if tlog_path:
+            ap_args += ["--tlog", tlog_path]
+        if controller_rrd_path:
+            ap_args += ["--rrd", controller_rrd_path]
+        gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", vehicle_name="autopilot")
+        with _stop_on_sigterm():
+            cpu = lockstep_cpu() if one_cpu and speed_factor is None else None
+            procs = _Processes(
+                sim_args, ap_args, log if log is not None else subprocess.DEVNULL, cpu
+            )
+            try:
+                gs.wait_heartbeat(30.0)
+                gs.upload(mission)
+                gs.arm()
+                gs.start_mission()
+                limit = timeout_s if timeout_s is not None else 600.0
+                if f16:
+                    completed = _watch_f16(gs, procs, len(mission.items), limit, orbit_after_s)
+                else:
+                    completed = _watch(gs, procs, len(mission.items), limit)
+            finally:
+                procs.stop()
+                gs.close()
+        sim = dict(np.load(sim_rec)) if sim_rec.exists() else None
+        ap = dict(np.load(ap_rec)) if ap_rec.exists() else None
+    if sim is None or ap is None:
+        raise VehicleError("a process ended without writing its record; see its output")
+    summary = (
+        f16_summary(sim, ap, mission, completed)
+        if f16
+        else _summary(sim, ap, len(mission.items), completed)
+    )
+    return SitlResult(
+        summary=summary,
+        sim_record=sim,
+        autopilot_record=ap,
+        statustext=tuple(gs.progress.statustext),
+    )
+
+
+def _watch(gs: GroundStation, procs: _Processes, n_items: int, limit_s: float) -> bool:
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline:
+        procs.check()
+        if gs.watch_mission(n_items, 0.5):
+            return True
+    return False
+
+
+def _first_heading_deg(mission: Mission) -> float:
+    """Heading from home towards the first waypoint (0 without one), deg."""
+    for li in to_local(mission).items:
+        if li.north_m is not None and li.east_m is not None:
+            return math.degrees(math.atan2(li.east_m, li.north_m))
+    return 0.0
+
+
+def _watch_f16(
+    gs: GroundStation, procs: _Processes, n_items: int, limit_s: float, orbit_after_s: float
+) -> bool:
+    """Until the last item is reached (then ``orbit_after_s`` more of the orbit), or timeout."""
+    deadline = time.monotonic() + limit_s
+    p = gs.progress
+    while time.monotonic() < deadline:
+        procs.check()
+        gs.watch_mission(n_items, 0.2)  # pumps the progress; the F-16 never disarms
+        if (n_items - 1) in p.reached:
+            end = time.monotonic() + orbit_after_s
+            while time.monotonic() < end:
+                gs.watch_mission(n_items, 0.05)
+            return True
+    return False
+
+
+def f16_summary(sim: dict, ap: dict, mission: Mission, completed: bool):
+    """``sim.f16_flight.F16FlightSummary`` of an F-16 SITL flight: the simulator's true states
+    (the rows the autopilot answered), the autopilot's setpoints and reached items."""
+    from sim.f16_flight import F16FlightSummary, _steady_cruise
+    from uautopilot.vehicles.f16 import state as S
+    from uautopilot.vehicles.f16.navigation import F16NavParams
+
+    t_sim = sim["time_usec"]
+    dt_us = int(t_sim[1] - t_sim[0]) if len(t_sim) > 1 else 10_000
+    dt = dt_us * 1e-6
+    rows = ((ap["time_usec"] - t_sim[0]) // dt_us).astype(int)
+    rows = rows[rows + 1 < len(sim["states"])]
+    n = len(rows)
+    states = sim["states"][rows + 1]  # after each answered step, as fly_f16_mission records
+    commands = sim["commands"][rows]
+    setpoints = ap["setpoint"][:n]
+    engaged = ap["armed"][:n]
+    phase = np.where(ap["cruising"][:n], "leg", "orbit").astype(object)
+    cruising = _steady_cruise(states, setpoints, phase, dt, 30.0) & engaged
+    speed_err = np.abs(states[:, S.AIRSPEED] - setpoints[:, 0]) / setpoints[:, 0] * 100.0
+    items = {it.seq: it for it in mission.items}
+    local = {li.seq: li for li in to_local(mission).items}
+    reached = [int(s) for s in ap["reached"]]
+    by_usec = {int(t): k for k, t in enumerate(t_sim)}
+    dist, alt_err = [], []
+    for seq, t_usec in zip(reached, ap["reached_usec"], strict=True):
+        item = items.get(seq)
+        if item is None or item.command != MavCmd.NAV_WAYPOINT:
+            continue
+        x = sim["states"][by_usec[int(t_usec)]]  # the state the autopilot saw at the reach
+        li = local[seq]
+        dist.append(math.hypot(x[S.N] - li.north_m, x[S.E] - li.east_m))
+        alt_err.append(abs(li.down_m - x[S.D]))
+    wp_total = sum(1 for it in mission.items if it.command == MavCmd.NAV_WAYPOINT)
+    wall = float(sim.get("wall_time_s", math.nan))
+    sim_time = n * dt
+    fly = states[engaged] if engaged.any() else states
+    return F16FlightSummary(
+        completed=completed,
+        reason="mission complete" if completed else "timeout",
+        items_reached=len(set(reached)),
+        items_total=len(mission.items),
+        waypoints_reached=len(dist),
+        waypoints_total=wp_total,
+        sim_time_s=sim_time,
+        wall_time_s=wall,
+        real_time_factor=sim_time / wall if wall > 0 else math.nan,
+        max_waypoint_distance_m=max(dist, default=math.nan),
+        max_waypoint_altitude_error_m=max(alt_err, default=math.nan),
+        max_cruise_airspeed_error_pct=float(speed_err[cruising].max())
+        if cruising.any()
+        else math.nan,
+        cruise_samples=int(cruising.sum()),
+        max_alpha_deg=math.degrees(float(fly[:, S.ALPHA].max())),
+        max_bank_deg=math.degrees(float(np.abs(fly[:, S.PHI]).max())),
+        max_nz_g=float(fly[:, S.NZ].max()),
+        min_nz_g=float(fly[:, S.NZ].min()),
+        min_height_agl_m=float(states[:, S.AGL].min()),
+        max_throttle=float(commands[:, S.THROTTLE].max()),
+        fuel_start_kg=float(sim["states"][0, S.FUEL]),
+        fuel_end_kg=float(states[-1, S.FUEL]),
+        fuel_planned_kg=_planned_fuel(mission, sim["states"][0], F16NavParams()),
+    )
+
+
+def _planned_fuel(mission: Mission, x0, params) -> float:
+    from uautopilot.vehicles.f16 import state as S
+    from uautopilot.vehicles.f16.navigation import check_f16_mission
+
+    plan = check_f16_mission(
+        mission,
+        params,
+        start_ned=(float(x0[S.N]), float(x0[S.E]), float(x0[S.D])),
+        fuel_kg=float(x0[S.FUEL]),
+    )
+    return plan.fuel_needed_kg
+
+
+def _summary(sim: dict, ap: dict, n_items: int, completed: bool) -> FlightSummary:
+    t_sim = sim["time_usec"]
+    dt_us = int(t_sim[1] - t_sim[0]) if len(t_sim) > 1 else 4000
+    rows = ((ap["time_usec"] - t_sim[0]) // dt_us).astype(int)
+    rows = rows[rows + 1 < len(sim["states"])]
+    n = len(rows)
+    flying = ap["armed"][:n] & ap["u"][:n].any(axis=1)
+    start = int(np.argmax(flying)) if flying.any() else 0
+    dt = dt_us * 1e-6
+    return summarise(
+        states=sim["states"][rows + 1],
+        commands=sim["commands"][rows],
+        setpoints=ap["setpoint"][:n],
+        saturated=ap["saturated"][:n],
+        cruising=ap["cruising"][:n],
+        item_index=ap["mission_seq"][:n],
+        dt=dt,
+        reached=[int(s) for s in ap["reached"]],
+        items_total=n_items,
+        completed=completed,
+        reason="mission complete" if completed else "timeout",
+        takeoff_time_s=start * dt if flying.any() else math.nan,
+    )
+
+
+def serve(
+    sim_port: int = 4560,
+    gcs_urls: tuple[str, ...] = (),
+    home: str | None = None,
+    speed_factor: float | None = 1.0,
+    log=None,
+) -> int:
+    """Run both processes for an external ground station until one of them ends (returns 1)
+    or Ctrl-C / SIGTERM (returns 0); both are ended before it returns."""
+    sim_args = ["--port", str(sim_port)]
+    ap_args = ["--sim", f"tcp:127.0.0.1:{sim_port}"]
+    if home:
+        sim_args += ["--home", home]
+        ap_args += ["--home", home]
+    if speed_factor is not None:
+        sim_args += ["--speed-factor", str(speed_factor)]
+    for url in gcs_urls:
+        ap_args += ["--gcs", url]
+    with _stop_on_sigterm():
+        procs = _Processes(sim_args, ap_args, log)
+        try:
+            while True:
+                procs.check()
+                time.sleep(0.2)
+        except (KeyboardInterrupt, Stopped):
+            return 0
+        except VehicleError as exc:
+            print(f"uautopilot sitl: {exc}", file=sys.stderr)
+            return 1
+        finally:
+            procs.stop()

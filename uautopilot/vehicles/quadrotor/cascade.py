@@ -1,0 +1,471 @@
+"""Quadrotor flight controller: a U-state-space cascade designed by LQR at hover.
+
+THESIS_NOTES ch. 5 ("the outer loop"): the thesis leaves the position loop vague; this is the
+cascade that keeps to the U-state-space idea (thesis eqs. 4.14, 4.20-4.21) at every level:
+
+1. Outer loop, per axis: a linear design (dlqr on the error state [integral of position error,
+   position error, velocity error], a discrete double integrator with integral action) says what
+   the velocity should be at the next sample, v_d(k+1) = v_ref(k+1) + [A_d e(k)]_v.
+2. Invert the translational rows of the Euler-discretised (5.17) for the thrust vector:
+   v(k+1) = lambda0 + lambda1 f with lambda0 = v + Ts (g e3 - (kd/m) v), lambda1 = Ts / m, so
+   f/m = (v_d - v)/Ts + (kd/m) v - g e3 (NED, f is the thrust force; eq. 4.21 row by row).
+3. Collective from f projected on the current thrust axis; desired roll and pitch from the
+   direction of f at the desired yaw (ZYX), with a tilt limit that keeps the vertical part.
+4. Inner loop, per axis: dlqr on [Euler angle error, Euler rate] gives the desired Euler rates at
+   the next sample; the kinematics (5.16) turn them into desired body rates w_d(k+1).
+5. Invert the rate rows of (5.17) (Euler's equation): w(k+1) = w + Ts I^-1 (tau - w x I w), so
+   tau = I (w_d - w)/Ts + w x I w.
+6. Exact 4x4 allocation and torque-priority saturation into [0, 100] V^2
+   (:mod:`uautopilot.vehicles.quadrotor.allocation`).
+
+Drag, gravity and the gyroscopic terms are cancelled by the inversion, so the linear designs are
+on the ideal double integrators (the point of the U-model: linear design, nonlinear inversion).
+The control law is written once, ``cascade_kernel``: plain arithmetic on per-axis components
+and the operations of a :class:`~uautopilot.vehicles.quadrotor.kernel_ops.KernelOps` namespace (in
+the
+style of ``dynamics.state_rates``). ``step`` runs it on Python floats for one vehicle (numpy
+calls on 3-element arrays cost far more than the arithmetic); ``step_batch`` runs it on rows of
+N vehicles (every array of the public API has a leading vehicle axis). Nothing loops over
+vehicles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uautopilot.errors import InvalidInputError
+from uautopilot.methods.design import LinearDesign, lqr
+from uautopilot.validate import finite_array
+from uautopilot.vehicles.quadrotor.allocation import (
+    Allocation,
+    AllocationConstants,
+    TorquePriorityAllocator,
+    allocate_kernel,
+)
+from uautopilot.vehicles.quadrotor.dynamics import N_STATE, PSI, thrust_axis
+from uautopilot.vehicles.quadrotor.kernel_ops import ARRAY_OPS, FLOAT_OPS, KernelOps
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
+from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
+
+_ZERO3 = [0.0, 0.0, 0.0]
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class CascadeGains:
+    """Design weights and limits of the cascade (defaults fly the thesis vehicle well).
+
+    The LQR weights are for the discrete designs at ``dt``: Q over [integral (m s), position
+    (m), velocity (m/s)] with R on acceleration (m/s^2) for the outer loop, Q over [angle
+    (rad), Euler rate (rad/s)] with R on angular acceleration for the inner loop.
+    """
+
+    dt: float = 0.004
+    q_xy: tuple[float, float, float] = (200.0, 100.0, 12.0)
+    r_xy: float = 1.0
+    q_z: tuple[float, float, float] = (200.0, 100.0, 12.0)
+    r_z: float = 1.0
+    q_att: tuple[float, float] = (40000.0, 250.0)
+    r_att: float = 1.0
+    q_yaw: tuple[float, float] = (900.0, 40.0)
+    r_yaw: float = 1.0
+    tilt_max_rad: float = math.radians(40.0)
+    min_up_accel_m_s2: float = 1.0  # keep some upward thrust while tilting
+    integral_limit_m_s: float = 2.0  # per axis, |integral of position error|
+    max_accel_xy_m_s2: float = 8.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise InvalidInputError(f"CascadeGains.dt = {self.dt}: give the control period in s")
+        if not 0.0 < self.tilt_max_rad < math.radians(89.0):
+            raise InvalidInputError(
+                f"CascadeGains.tilt_max_rad = {self.tilt_max_rad}: must be in (0, 89 deg)"
+            )
+        if not (math.isfinite(self.min_up_accel_m_s2) and self.min_up_accel_m_s2 > 0.0):
+            raise InvalidInputError(
+                f"CascadeGains.min_up_accel_m_s2 = {self.min_up_accel_m_s2}: must be > 0 "
+                "(the thrust direction, hence the desired attitude, is undefined at zero thrust)"
+            )
+
+
+def _axis_design(q: tuple[float, ...], r: float, dt: float, integral: bool) -> LinearDesign:
+    """dlqr on the discrete double integrator [(integral,) position, velocity]."""
+    if integral:
+        g = np.array([[1.0, dt, 0.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+        h = np.array([[0.0], [0.0], [dt]])
+    else:
+        g = np.array([[1.0, dt], [0.0, 1.0]])
+        h = np.array([[0.0], [dt]])
+    return lqr(g, h, np.diag(q), np.array([[r]]), dt=dt)
+
+
+def _wrap(angle):
+    """Wrap to [-pi, pi) (floats or rows: % is the floor modulo in Python and numpy alike)."""
+    return (angle + math.pi) % _TWO_PI - math.pi
+
+
+@dataclass(frozen=True)
+class CascadeStep:
+    """What the controller did this step (the U-state-space internals, for dashboards).
+
+    v_desired: desired next velocity v_d(k+1) (N, 3); thrust_accel: f/m (N, 3) from the
+    inverted translational rows; attitude_desired (N, 3); rate_desired w_d(k+1) (N, 3);
+    lambda0_rate, lambda1_rate: the rate rows w(k+1) = lambda0 + lambda1 tau (N, 3) each
+    (lambda1 diagonal: Ts / I); wrench: [T, tau] requested (N, 4); allocation: before and
+    after saturation; tilt_limited: the tilt limit cut the horizontal thrust.
+    """
+
+    v_desired: np.ndarray
+    thrust_accel: np.ndarray
+    attitude_desired: np.ndarray
+    rate_desired: np.ndarray
+    lambda0_rate: np.ndarray
+    lambda1_rate: np.ndarray
+    wrench: np.ndarray
+    allocation: Allocation
+    tilt_limited: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class CascadeConstants:
+    """Everything ``cascade_kernel`` reads, as floats (built once per controller).
+
+    row_xy, row_z: the velocity row of the outer-loop A_d, [integral, position, velocity] ->
+    velocity error at the next sample (x and y share row_xy). row_att, row_yaw: the Euler-rate
+    row of the inner-loop A_d, [angle, Euler rate] -> Euler rate at the next sample (roll and
+    pitch share row_att). lambda1_rate: Ts / I per body axis.
+    """
+
+    ts: float
+    mass: float
+    kd_over_m: float
+    gravity: float
+    row_xy: tuple[float, float, float]
+    row_z: tuple[float, float, float]
+    row_att: tuple[float, float]
+    row_yaw: tuple[float, float]
+    inertia: tuple[float, float, float]
+    lambda1_rate: tuple[float, float, float]
+    tan_tilt_max: float
+    min_up_accel: float
+    max_accel_xy: float
+    integral_limit: float
+    allocation: AllocationConstants
+
+
+def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps):
+    """One control period of the cascade for one vehicle (floats) or N (rows), steps 1-6.
+
+    s: the 12 state components; ref: 9 components [position (3), feed-forward velocity (3),
+    feed-forward acceleration (3)] of the setpoint; integral: the 3 components of the integral
+    of the position error; yaw_d: the desired yaw. With ``FLOAT_OPS`` every component is a
+    float, with ``ARRAY_OPS`` a row of N vehicles.
+
+    Returns (v_d, a_thr, att_d, w_d, lambda0_w, wrench, allocation, tilt_limited,
+    new_integral), each a tuple of components (3, or 4 for the wrench) except
+    ``allocation``, the ``allocate_kernel`` result, and the flag. No validation: callers check
+    the inputs are finite and the wrench too (``allocate_kernel`` expects a finite one).
+    """
+    x, y, z, vx, vy, vz, phi, theta, psi, p, q, r = s
+    px_ref, py_ref, pz_ref, vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref = ref
+    ix, iy, iz = integral
+    ts = k.ts
+    mn, mx = ops.minimum, ops.maximum
+
+    # 1. outer loop: desired next velocity from the linear design (eq. 4.14, per axis)
+    ex, ey, ez = x - px_ref, y - py_ref, z - pz_ref
+    ci, cp, cv = k.row_xy
+    zi, zp, zv = k.row_z
+    vdx = vx_ref + ts * ax_ref + (ci * ix + cp * ex + cv * (vx - vx_ref))
+    vdy = vy_ref + ts * ay_ref + (ci * iy + cp * ey + cv * (vy - vy_ref))
+    vdz = vz_ref + ts * az_ref + (zi * iz + zp * ez + zv * (vz - vz_ref))
+    # 2. invert the translational rows (eq. 4.21): v(k+1) = lambda0 + (Ts) f/m, with
+    #    lambda0 = v + Ts (g e3 - (kd/m) v), so f/m = (v_d - lambda0) / Ts
+    kdm = k.kd_over_m
+    atx = (vdx - (vx + ts * (-kdm * vx))) / ts
+    aty = (vdy - (vy + ts * (-kdm * vy))) / ts
+    atz = (vdz - (vz + ts * (-kdm * vz) + ts * k.gravity)) / ts
+    # 3. tilt limit (keep the vertical part) and collective
+    up = mx(-atz, k.min_up_accel)
+    h_norm = ops.hypot(atx, aty)
+    h_max = mn(up * k.tan_tilt_max, k.max_accel_xy)
+    tilt_limited = h_norm > h_max
+    scale = ops.where(tilt_limited, h_max / mx(h_norm, 1e-12), 1.0)
+    atx, aty, atz = atx * scale, aty * scale, -up
+    sphi, cphi = ops.sin(phi), ops.cos(phi)
+    sth, cth = ops.sin(theta), ops.cos(theta)
+    spsi, cpsi = ops.sin(psi), ops.cos(psi)
+    b3x, b3y, b3z = thrust_axis(sphi, cphi, sth, cth, spsi, cpsi)
+    thrust = k.mass * mx(-(atx * b3x + aty * b3y + atz * b3z), 0.0)
+    # desired attitude: body z along -a_thr, at the desired yaw (ZYX)
+    norm = ops.sqrt(atx * atx + aty * aty + atz * atz)  # >= min_up_accel > 0
+    zdx, zdy, zdz = -atx / norm, -aty / norm, -atz / norm
+    cy, sy = ops.cos(yaw_d), ops.sin(yaw_d)
+    phi_d = ops.asin(ops.clip(-(-sy * zdx + cy * zdy), -1.0, 1.0))
+    theta_d = ops.atan2(cy * zdx + sy * zdy, zdz)
+
+    # 4. inner loop: desired next Euler rates, then body rates through (5.16)
+    tth = sth / cth
+    qs_rc = q * sphi + r * cphi
+    ra, rr = k.row_att
+    ya, yr = k.row_yaw
+    eta_x = ra * _wrap(phi - phi_d) + rr * (p + qs_rc * tth)
+    eta_y = ra * _wrap(theta - theta_d) + rr * (q * cphi - r * sphi)
+    eta_z = ya * _wrap(psi - yaw_d) + yr * (qs_rc / cth)
+    # w = W^-1 eta_dot, with W of (5.16): its rows inverted explicitly
+    p_d = eta_x - sth * eta_z
+    q_d = cphi * eta_y + sphi * cth * eta_z
+    r_d = -sphi * eta_y + cphi * cth * eta_z
+    # 5. invert the rate rows: w(k+1) = lambda0 + lambda1 tau (Euler's equation, 5.10),
+    #    lambda0 = w - Ts I^-1 (w x I w), lambda1 = Ts I^-1
+    jx, jy, jz = k.inertia
+    hx, hy, hz = p * jx, q * jy, r * jz  # I w
+    l0p = p - ts * (q * hz - r * hy) / jx
+    l0q = q - ts * (r * hx - p * hz) / jy
+    l0r = r - ts * (p * hy - q * hx) / jz
+    l1p, l1q, l1r = k.lambda1_rate
+    tau_x = (p_d - l0p) / l1p
+    tau_y = (q_d - l0q) / l1q
+    tau_z = (r_d - l0r) / l1r
+    # 6. allocation with torque priority
+    alloc = allocate_kernel(thrust, tau_x, tau_y, tau_z, k.allocation, ops)
+
+    # integral of the position error, frozen while the outer loop is saturated
+    frozen = tilt_limited | alloc[2]
+    lim = k.integral_limit
+    new_integral = (
+        ops.where(frozen, ix, ops.clip(ix + ts * ex, -lim, lim)),
+        ops.where(frozen, iy, ops.clip(iy + ts * ey, -lim, lim)),
+        ops.where(frozen, iz, ops.clip(iz + ts * ez, -lim, lim)),
+    )
+    return (
+        (vdx, vdy, vdz),
+        (atx, aty, atz),
+        (phi_d, theta_d, yaw_d),
+        (p_d, q_d, r_d),
+        (l0p, l0q, l0r),
+        (thrust, tau_x, tau_y, tau_z),
+        alloc,
+        tilt_limited,
+        new_integral,
+    )
+
+
+def _non_finite_wrench(vehicle: int) -> InvalidInputError:
+    return InvalidInputError(
+        f"cascade: the wrench requested for vehicle {vehicle} is NaN or Inf; the state or "
+        "setpoint is out of range (pitch at +/- 90 deg, or huge values): check the estimator "
+        "or the navigator feeding the controller"
+    )
+
+
+class QuadrotorCascade:
+    """The cascade controller: ``step(state, setpoint, dt) -> u`` (4 squared voltages, V^2).
+
+    ``params`` is what the controller believes about the vehicle (the plant may differ).
+    ``n_vehicles`` > 1 runs N independent controllers at once through ``step_batch``.
+    ``last`` (a :class:`CascadeStep`, arrays with a leading vehicle axis, also for ``step``)
+    describes the latest step; it is built when first read.
+    """
+
+    def __init__(
+        self,
+        params: QuadrotorParams = THESIS_QUADROTOR,
+        gains: CascadeGains | None = None,
+        *,
+        n_vehicles: int = 1,
+    ) -> None:
+        self.params = params
+        self.gains = gains if gains is not None else CascadeGains()
+        self.n_vehicles = int(n_vehicles)
+        g = self.gains
+        self.design_xy = _axis_design(g.q_xy, g.r_xy, g.dt, integral=True)
+        self.design_z = _axis_design(g.q_z, g.r_z, g.dt, integral=True)
+        self.design_att = _axis_design(g.q_att, g.r_att, g.dt, integral=False)
+        self.design_yaw = _axis_design(g.q_yaw, g.r_yaw, g.dt, integral=False)
+        self.allocator = TorquePriorityAllocator(params)
+        inertia = tuple(float(i) for i in params.inertia_kg_m2)
+        self.constants = CascadeConstants(
+            ts=float(g.dt),
+            mass=float(params.mass_kg),
+            kd_over_m=params.linear_drag_kg_s / params.mass_kg,
+            gravity=float(params.gravity_m_s2),
+            # desired next velocity error: row 2 of A_d over [i, p, v]; Euler rate: row 1
+            row_xy=tuple(self.design_xy.A_d[2].tolist()),
+            row_z=tuple(self.design_z.A_d[2].tolist()),
+            row_att=tuple(self.design_att.A_d[1].tolist()),
+            row_yaw=tuple(self.design_yaw.A_d[1].tolist()),
+            inertia=inertia,
+            lambda1_rate=tuple(g.dt / i for i in inertia),
+            tan_tilt_max=math.tan(g.tilt_max_rad),
+            min_up_accel=float(g.min_up_accel_m_s2),
+            max_accel_xy=float(g.max_accel_xy_m_s2),
+            integral_limit=float(g.integral_limit_m_s),
+            allocation=self.allocator.constants,
+        )
+        self._lambda1_rows = np.tile(self.constants.lambda1_rate, (self.n_vehicles, 1))
+        self._result = None  # the latest cascade_kernel result, floats or rows
+        self._result_on_rows = False
+        self._last: CascadeStep | None = None  # built from it when ``last`` is read
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the integral and the held heading (``last`` stays)."""
+        self._integral = (0.0, 0.0, 0.0)  # floats after step, rows after step_batch
+        self._yaw_hold = None  # float after step, (N,) after step_batch, None: not held yet
+
+    @property
+    def last(self) -> CascadeStep | None:
+        """What the latest step did (None before the first)."""
+        if self._last is None and self._result is not None:
+            self._last = self._build_last()
+        return self._last
+
+    @property
+    def last_saturated(self) -> bool | None:
+        """``bool(np.any(last.allocation.saturated))`` without building ``last`` (None before
+        the first step): for loops that record it every period."""
+        if self._result is None:
+            return None
+        saturated = self._result[6][2]
+        return bool(saturated.any()) if self._result_on_rows else saturated
+
+    def _check_dt(self, dt) -> None:
+        g = self.gains
+        if abs(dt - g.dt) > 1e-9 * g.dt:
+            raise InvalidInputError(
+                f"dt = {dt} s but the cascade was designed for {g.dt} s; "
+                "run it at its design period or build CascadeGains(dt=...)"
+            )
+
+    # --- single vehicle: the project's controller signature -------------------------------
+
+    def step(self, state, setpoint: PositionSetpointNed, dt: float) -> np.ndarray:
+        """One control period for one vehicle: state (12,), setpoint, dt = gains.dt."""
+        if self.n_vehicles != 1:
+            raise InvalidInputError("step: this controller runs N vehicles; call step_batch")
+        if not isinstance(setpoint, PositionSetpointNed):
+            raise InvalidInputError(
+                f"setpoint: {type(setpoint).__name__} given, a PositionSetpointNed expected"
+            )
+        if type(state) is np.ndarray and state.dtype == np.float64 and state.shape == (N_STATE,):
+            s = state.tolist()
+        else:
+            s = finite_array(state, "state", (N_STATE,)).tolist()
+        self._check_dt(dt)
+        vel, acc = setpoint.velocity_ned, setpoint.acceleration_ned
+        ref = (
+            setpoint.position_ned.tolist()
+            + (_ZERO3 if vel is None else vel.tolist())
+            + (_ZERO3 if acc is None else acc.tolist())
+        )
+        # one finiteness sweep over every float (the setpoint checked itself when built, but
+        # its arrays can be written to since)
+        if not math.isfinite(sum(s) + sum(ref)):
+            self._refuse_non_finite(state, setpoint)
+        if setpoint.yaw_rad is None:
+            if self._yaw_hold is None:
+                self._yaw_hold = s[PSI]
+            yaw_d = self._yaw_hold
+            if type(yaw_d) is not float:  # held by step_batch on this one vehicle
+                yaw_d = self._yaw_hold = float(np.ravel(yaw_d)[0])
+        else:
+            yaw_d = self._yaw_hold = setpoint.yaw_rad
+        integral = self._integral
+        if type(integral[0]) is not float:  # rows of one vehicle, from step_batch
+            integral = tuple(float(np.ravel(c)[0]) for c in integral)
+        result = cascade_kernel(s, ref, integral, yaw_d, self.constants, FLOAT_OPS)
+        thrust, tau_x, tau_y, tau_z = result[5]
+        if not math.isfinite(thrust + tau_x + tau_y + tau_z):
+            raise _non_finite_wrench(0)
+        self._integral = result[8]
+        self._result, self._result_on_rows, self._last = result, False, None
+        return np.array(result[6][1])
+
+    @staticmethod
+    def _refuse_non_finite(state, setpoint: PositionSetpointNed) -> None:
+        """Raise the error that names the non-finite input (the sum may also just overflow)."""
+        finite_array(state, "state", (N_STATE,))
+        for name in ("position_ned", "velocity_ned", "acceleration_ned"):
+            value = getattr(setpoint, name)
+            if value is not None:
+                finite_array(value, f"setpoint {name}", (3,))
+
+    # --- N vehicles -------------------------------------------------------------------------
+
+    def step_batch(self, states, position_ned, velocity_ned, acceleration_ned, yaw_rad, dt):
+        """states (N, 12); references (N, 3); yaw_rad (N,) or None (hold); returns u (N, 4)."""
+        self._check_dt(dt)
+        n = self.n_vehicles
+        x = finite_array(states, "state", (n, N_STATE))
+        p_ref = finite_array(position_ned, "setpoint position_ned", (n, 3))
+        v_ref = finite_array(velocity_ned, "setpoint velocity_ned", (n, 3))
+        a_ref = finite_array(acceleration_ned, "setpoint acceleration_ned", (n, 3))
+        s = np.ascontiguousarray(x.T)  # (12, N): one contiguous row per component
+        ref = np.concatenate([p_ref.T, v_ref.T, a_ref.T])  # (9, N)
+        if yaw_rad is None:
+            if self._yaw_hold is None:
+                self._yaw_hold = s[PSI].copy()
+            yaw_d = np.broadcast_to(self._yaw_hold, (n,))  # a float if held by step
+        else:
+            # a copy: the step record refers to it, and the caller may reuse its array
+            yaw_d = self._yaw_hold = finite_array(yaw_rad, "setpoint yaw_rad", (n,)).copy()
+        with np.errstate(over="ignore", invalid="ignore"):  # a non-finite wrench is refused
+            result = cascade_kernel(s, ref, self._integral, yaw_d, self.constants, ARRAY_OPS)
+        thrust, tau_x, tau_y, tau_z = result[5]
+        bad = ~np.isfinite(thrust + tau_x + tau_y + tau_z)
+        if bad.any():
+            raise _non_finite_wrench(int(np.argmax(bad)))
+        self._integral = result[8]
+        self._result, self._result_on_rows, self._last = result, True, None
+        return np.stack(result[6][1], axis=1)
+
+    # --- the step record --------------------------------------------------------------------
+
+    def _build_last(self) -> CascadeStep:
+        v_d, a_thr, att_d, w_d, l0_w, wrench, alloc, tilt, _ = self._result
+        u_request, u, saturated, rp_scale, yaw_scale, shifted = alloc
+        if self._result_on_rows:
+            rows, flags = _stack_rows, np.array
+        else:  # one vehicle: the same (1, k) and (1,) shapes as a batch of one
+            rows, flags = _one_row, _one_flag
+        return CascadeStep(
+            v_desired=rows(v_d),
+            thrust_accel=rows(a_thr),
+            attitude_desired=rows(att_d),
+            rate_desired=rows(w_d),
+            lambda0_rate=rows(l0_w),
+            lambda1_rate=self._lambda1_rows.copy(),
+            wrench=rows(wrench),
+            allocation=Allocation(
+                u_request=rows(u_request),
+                u=rows(u),
+                saturated=flags(saturated, bool),
+                rp_scale=flags(rp_scale, float),
+                yaw_scale=flags(yaw_scale, float),
+                thrust_shifted=flags(shifted, bool),
+            ),
+            tilt_limited=flags(tilt, bool),
+        )
+
+
+def _stack_rows(components) -> np.ndarray:
+    """(N, k) from k rows of N."""
+    return np.stack(components, axis=1)
+
+
+def _one_row(components) -> np.ndarray:
+    """(1, k) from k floats."""
+    out = np.empty((1, len(components)))
+    out[0] = components
+    return out
+
+
+def _one_flag(value, dtype) -> np.ndarray:
+    """(1,) from one float or bool."""
+    out = np.empty(1, dtype=dtype)
+    out[0] = value
+    return out
