@@ -24,7 +24,7 @@ from uautopilot.cli.mission_files import load_mission
 from uautopilot.cli.sitl import free_port
 from uautopilot.mission.model import HomePosition, geodetic_to_ned, ned_to_geodetic
 
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 T0_WALL_US = 1_700_000_000_000_000
 HOME = HomePosition(47.397742, 8.545594, 488.0)
 PX4_MISSION_MODE = (4 << 16) | (4 << 24)  # AUTO/MISSION

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.bridge.sitl_processes import Processes, free_udp_port
+from tests.support.sitl_processes import Processes, free_udp_port
 from uautopilot.cli.sitl import free_port
 
 pytestmark = pytest.mark.slow  # three processes and MAVProxy per test

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from tests.bridge.sitl_processes import REPO, Processes, free_udp_port
+from tests.support.sitl_processes import REPO, Processes, free_udp_port
 from uautopilot.cli.sitl import free_port
 
 SCRIPT = REPO / "missions" / "sitl_pymavlink.py"

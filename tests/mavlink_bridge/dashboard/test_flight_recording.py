@@ -9,7 +9,7 @@ import pytest
 
 import mavlink_bridge.dashboard as d
 
-MISSION = Path(__file__).resolve().parents[2] / "missions" / "takeoff_hover_land.waypoints"
+MISSION = Path(__file__).resolve().parents[3] / "missions" / "takeoff_hover_land.waypoints"
 
 
 def _record(command: str, path: Path) -> dict:

@@ -35,7 +35,7 @@ from uautopilot.vehicles.quadrotor.navigator import (
     VehicleStateNed,
 )
 
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 HOME = HomePosition(47.397742, 8.545594, 488.0)
 NAN = math.nan
 DT = 0.02

@@ -33,7 +33,7 @@ from uautopilot.vehicles.f16.navigation import F16NavPhase
 from uautopilot.vehicles.quadrotor.guidance import GuidanceMode, MissionState
 from uautopilot.vehicles.quadrotor.navigator import CurrentItemChanged
 
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 DT = 0.01
 
 

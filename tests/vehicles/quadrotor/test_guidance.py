@@ -46,7 +46,7 @@ from uautopilot.vehicles.quadrotor.navigator import (
 )
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 HOME = HomePosition(47.397742, 8.545594, 488.0)
 DT = 1.0 / 250.0
 NAN = math.nan

@@ -21,7 +21,7 @@ from mavsdk.asyncio.plugins.mission import MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.telemetry import FlightMode
 
 from mavlink_bridge.link import Link, mavlink
-from tests.bridge.test_mavsdk import Sitl, _is, connected
+from tests.peers.test_mavsdk import Sitl, _is, connected
 from uautopilot.cli.sitl import _Processes, free_port
 from uautopilot.mission.model import HomePosition, ned_to_geodetic
 

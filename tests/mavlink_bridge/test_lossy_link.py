@@ -21,7 +21,7 @@ import pytest
 
 from mavlink_bridge.gcs_client import GroundStation, _item_int
 from mavlink_bridge.link import LossModel, mavlink
-from tests.bridge.sitl_processes import REPO, InProcessAutopilot, free_udp_port
+from tests.support.sitl_processes import REPO, InProcessAutopilot, free_udp_port
 from uautopilot.cli.mission_files import load_mission
 from uautopilot.mission.formats import parse_wpl
 
