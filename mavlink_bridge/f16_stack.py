@@ -39,6 +39,14 @@ from mavlink_bridge.sim_link import SimulatorLinkError
 from sim.f16 import DEFAULT_FUEL_KG, F16InitialCondition, linearise
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import HomePosition, Mission, MissionError
+from uautopilot.vehicles.events import (
+    CurrentItemChanged,
+    GuidanceMode,
+    ItemReached,
+    LandedState,
+    MissionState,
+    ModeChanged,
+)
 from uautopilot.vehicles.f16 import state as S
 from uautopilot.vehicles.f16.autopilot import F16Autopilot, F16Gains, F16Limits, F16Setpoint
 from uautopilot.vehicles.f16.navigation import (
@@ -47,13 +55,6 @@ from uautopilot.vehicles.f16.navigation import (
     F16NavPhase,
     check_f16_mission,
 )
-from uautopilot.vehicles.quadrotor.guidance import (
-    GuidanceMode,
-    LandedState,
-    MissionState,
-    ModeChanged,
-)
-from uautopilot.vehicles.quadrotor.navigator import CurrentItemChanged, ItemReached
 
 _NO_STATE = "no state from the simulator yet"
 

@@ -16,8 +16,8 @@ from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot
 from mavlink_bridge.link import decode_frame, mavlink
 from mavlink_bridge.runtime import _cascade_target
 from uautopilot.mission.model import Mission
+from uautopilot.vehicles.events import ItemReached
 from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
-from uautopilot.vehicles.quadrotor.navigator import ItemReached
 
 
 class FlightRecording:

@@ -52,15 +52,16 @@ from mavlink_bridge.sim_link import SimulatorLink, SimulatorLinkError
 from mavlink_bridge.tlog import TlogWriter
 from uautopilot.errors import DesignError, InvalidInputError, UAutopilotError
 from uautopilot.mission.model import HomePosition
-from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
-from uautopilot.vehicles.quadrotor.guidance import Guidance, MissionState, ModeChanged
-from uautopilot.vehicles.quadrotor.navigator import (
+from uautopilot.vehicles.events import (
     CurrentItemChanged,
     ItemReached,
     MissionComplete,
-    NavigatorParams,
-    NavPhase,
+    MissionState,
+    ModeChanged,
 )
+from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
+from uautopilot.vehicles.quadrotor.guidance import Guidance
+from uautopilot.vehicles.quadrotor.navigator import NavigatorParams, NavPhase
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 

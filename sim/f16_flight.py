@@ -26,10 +26,10 @@ import numpy as np
 from sim.f16 import DEFAULT_FUEL_KG, F16InitialCondition, F16Sim, linearise
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import MavCmd, Mission, to_local
+from uautopilot.vehicles.events import ItemReached, MissionComplete
 from uautopilot.vehicles.f16 import state as S
 from uautopilot.vehicles.f16.autopilot import F16Autopilot, F16Gains, F16Limits
 from uautopilot.vehicles.f16.navigation import F16Navigator, F16NavParams, F16NavPhase
-from uautopilot.vehicles.quadrotor.navigator import ItemReached, MissionComplete
 
 FT = 0.3048
 

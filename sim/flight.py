@@ -18,15 +18,11 @@ from sim.quadrotor import QuadrotorSim, WindModel
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.metrics import FlightSummary, summarise
 from uautopilot.mission.model import Mission, to_local
+from uautopilot.vehicles.events import ItemReached, MissionComplete
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
 from uautopilot.vehicles.quadrotor.dynamics import POS
 from uautopilot.vehicles.quadrotor.guidance import Guidance
-from uautopilot.vehicles.quadrotor.navigator import (
-    ItemReached,
-    MissionComplete,
-    NavigatorParams,
-    NavPhase,
-)
+from uautopilot.vehicles.quadrotor.navigator import NavigatorParams, NavPhase
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 
 

@@ -18,8 +18,7 @@ from mavlink_bridge.link import decode_frame, mavlink
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
 from uautopilot.cli.sitl import free_port
 from uautopilot.mission.model import HomePosition
-from uautopilot.vehicles.quadrotor.guidance import MissionState
-from uautopilot.vehicles.quadrotor.navigator import CurrentItemChanged
+from uautopilot.vehicles.events import CurrentItemChanged, MissionState
 
 HOME = HomePosition(47.397742, 8.545594, 488.0)
 MAVSDK = (245, 190)

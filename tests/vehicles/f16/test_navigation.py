@@ -21,6 +21,7 @@ from uautopilot.mission.model import (
     MissionItem,
     ned_to_geodetic,
 )
+from uautopilot.vehicles.events import CurrentItemChanged, ItemReached, MissionComplete
 from uautopilot.vehicles.f16 import state as S
 from uautopilot.vehicles.f16.model import G0
 from uautopilot.vehicles.f16.navigation import (
@@ -33,7 +34,6 @@ from uautopilot.vehicles.f16.navigation import (
     isa_density,
     speed_of_sound,
 )
-from uautopilot.vehicles.quadrotor.navigator import CurrentItemChanged, ItemReached, MissionComplete
 
 HOME = HomePosition(34.9054, -117.8839, 702.0)
 DT = 0.1

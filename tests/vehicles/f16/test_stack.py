@@ -28,10 +28,9 @@ from uautopilot.mission.model import (
     MissionError,
     MissionItem,
 )
+from uautopilot.vehicles.events import CurrentItemChanged, GuidanceMode, MissionState
 from uautopilot.vehicles.f16 import state as S
 from uautopilot.vehicles.f16.navigation import F16NavPhase
-from uautopilot.vehicles.quadrotor.guidance import GuidanceMode, MissionState
-from uautopilot.vehicles.quadrotor.navigator import CurrentItemChanged
 
 MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 DT = 0.01

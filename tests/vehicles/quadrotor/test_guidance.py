@@ -24,21 +24,20 @@ from uautopilot.mission.model import (
     MissionItem,
     ned_to_geodetic,
 )
-from uautopilot.vehicles.quadrotor.guidance import (
-    Guidance,
+from uautopilot.vehicles.events import (
+    CurrentItemChanged,
+    DisarmRequested,
     GuidanceMode,
-    GuidanceOutput,
+    ItemReached,
+    Landed,
     LandedState,
+    MissionComplete,
     MissionState,
     ModeChanged,
     TakeoffComplete,
 )
+from uautopilot.vehicles.quadrotor.guidance import Guidance, GuidanceOutput
 from uautopilot.vehicles.quadrotor.navigator import (
-    CurrentItemChanged,
-    DisarmRequested,
-    ItemReached,
-    Landed,
-    MissionComplete,
     Navigator,
     NavigatorParams,
     NavPhase,

@@ -22,12 +22,14 @@ from uautopilot.mission.model import (
     ned_to_geodetic,
     to_local,
 )
-from uautopilot.vehicles.quadrotor.navigator import (
+from uautopilot.vehicles.events import (
     CurrentItemChanged,
     DisarmRequested,
     ItemReached,
     Landed,
     MissionComplete,
+)
+from uautopilot.vehicles.quadrotor.navigator import (
     Navigator,
     NavigatorParams,
     NavMode,

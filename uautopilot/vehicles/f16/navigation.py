@@ -70,15 +70,10 @@ from uautopilot.mission.model import (
     MissionError,
     to_local,
 )
+from uautopilot.vehicles.events import CurrentItemChanged, ItemReached, MissionComplete, NavEvent
 from uautopilot.vehicles.f16 import state as S
 from uautopilot.vehicles.f16.autopilot import F16Setpoint
 from uautopilot.vehicles.f16.model import G0
-from uautopilot.vehicles.quadrotor.navigator import (
-    CurrentItemChanged,
-    ItemReached,
-    MissionComplete,
-    NavEvent,
-)
 
 FT = 0.3048
 

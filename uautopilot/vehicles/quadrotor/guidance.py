@@ -101,7 +101,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from enum import Enum, IntEnum
+from enum import Enum
 
 import numpy as np
 
@@ -117,13 +117,21 @@ from uautopilot.mission.model import (
     to_local,
 )
 from uautopilot.validate import finite_array
-from uautopilot.vehicles.quadrotor.navigator import (
+from uautopilot.vehicles.events import (
     CurrentItemChanged,
     DisarmRequested,
+    GuidanceEvent,
+    GuidanceMode,
     ItemReached,
     Landed,
+    LandedState,
     MissionComplete,
+    MissionState,
+    ModeChanged,
     NavEvent,
+    TakeoffComplete,
+)
+from uautopilot.vehicles.quadrotor.navigator import (
     Navigator,
     NavigatorParams,
     NavPhase,
@@ -139,56 +147,6 @@ _NO_STATE = "no vehicle state yet: wait for the simulator's first state"
 
 #: ``offboard_setpoint(position_ned (3,), yaw_rad, dt) -> PositionSetpointNed | None``
 OffboardSetpointSource = Callable[[np.ndarray, float, float], PositionSetpointNed | None]
-
-
-class GuidanceMode(Enum):
-    """What the guidance flies; the names are those of ``mavlink_bridge.gcs.modes.FlightMode``."""
-
-    HOLD = "hold"  # hold the position; on the ground: idle (PX4 AUTO/LOITER)
-    TAKEOFF = "takeoff"
-    MISSION = "mission"
-    RTL = "rtl"
-    LAND = "land"
-    OFFBOARD = "offboard"
-
-
-class LandedState(IntEnum):
-    """For EXTENDED_SYS_STATE; the values are MAVLink's MAV_LANDED_STATE."""
-
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
-
-
-class MissionState(IntEnum):
-    """For MISSION_CURRENT.mission_state; the values are MAVLink's MISSION_STATE."""
-
-    NO_MISSION = 1
-    NOT_STARTED = 2
-    ACTIVE = 3
-    PAUSED = 4
-    COMPLETE = 5
-
-
-class GuidanceEvent:
-    """Something the guidance itself did this step (besides the navigator's ``NavEvent``)."""
-
-
-@dataclass(frozen=True)
-class ModeChanged(GuidanceEvent):
-    """The guidance changed the mode by itself (takeoff done, landed, offboard lost, ...):
-    ``Commander.notify_mode(FlightMode[mode.name], reason)``."""
-
-    mode: GuidanceMode
-    reason: str
-
-
-@dataclass(frozen=True)
-class TakeoffComplete(GuidanceEvent):
-    """A commanded takeoff reached its altitude (m above home); the vehicle now holds."""
-
-    alt_m: float
 
 
 @dataclass(frozen=True)

@@ -75,6 +75,14 @@ from uautopilot.mission.model import (
     MissionError,
 )
 from uautopilot.validate import finite_array
+from uautopilot.vehicles.events import (
+    CurrentItemChanged,
+    DisarmRequested,
+    ItemReached,
+    Landed,
+    MissionComplete,
+    NavEvent,
+)
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 _MIN_HEADING_LEG_M = 0.5  # shorter horizontal legs keep the heading instead of facing along
@@ -212,40 +220,6 @@ class NavMode(Enum):
     HOLD = "hold"
     RTL = "rtl"
     LAND = "land"
-
-
-@dataclass(frozen=True)
-class NavEvent:
-    """Something that happened this step; the runtime turns events into MAVLink messages."""
-
-
-@dataclass(frozen=True)
-class CurrentItemChanged(NavEvent):
-    """The mission's current item is now ``seq`` (send MISSION_CURRENT)."""
-
-    seq: int
-
-
-@dataclass(frozen=True)
-class ItemReached(NavEvent):
-    """Item ``seq`` is done (send MISSION_ITEM_REACHED). Emitted once per item, DO items too."""
-
-    seq: int
-
-
-@dataclass(frozen=True)
-class Landed(NavEvent):
-    """The vehicle has landed."""
-
-
-@dataclass(frozen=True)
-class MissionComplete(NavEvent):
-    """The mission has been flown to its end and the vehicle has landed."""
-
-
-@dataclass(frozen=True)
-class DisarmRequested(NavEvent):
-    """The navigator is done with the motors: disarm."""
 
 
 @dataclass(frozen=True)
