@@ -15,7 +15,7 @@ machine's other processes do not inflate as much as wall time):
 
 The issue's target, >= 30x real time, is for the MAVLink lockstep SITL at 100 Hz (the
 simulator server and the offboard autopilot as two processes); the in-process loop is its
-upper bound. F16_NOTES: bare run() about 14 us (720x), with a Python controller 300-340x.
+upper bound. Earlier figures for JSBSim's bare run(): docs/f16.md §11.
 
 Run: .venv/bin/python bench/bench_f16.py [--runs 5]
 """

@@ -10,7 +10,7 @@ Framing, decoding and (for the message types whose fields are all numbers: every
 packing are ours, the message classes pymavlink's (:class:`_PackPlan` gives pymavlink's bytes
 at about half its cost). pymavlink's stream parser
 (``MAVLink.parse_char`` / ``parse_buffer``) has three pitfalls for a vehicle link (see
-MAVLINK_NOTES, tests/bridge):
+docs/mavlink.md §11, tests/mavlink_bridge):
 
 1. It keeps one byte buffer for everything it is fed. A UDP datagram ``FD FF ...`` makes it
    wait for 267 bytes, so it swallows the next valid datagrams; with ``robust_parsing`` off,

@@ -3,8 +3,8 @@
 Ground stations read the flight mode of an autopilot that says MAV_AUTOPILOT_PX4 from the
 HEARTBEAT's ``custom_mode``: ``custom_mode = (main << 16) | (sub << 24)`` (PX4's
 ``px4_custom_mode`` union: byte 2 main mode, byte 3 sub mode), and only when ``base_mode`` has
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED (MAVLINK_NOTES). The sub mode is used by AUTO only; the other
-main modes send sub 0.
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED (docs/mavlink.md §3). The sub mode is used by AUTO only; the
+other main modes send sub 0.
 
 This autopilot flies without an RC transmitter, so it supports the autonomous modes only
 (``FlightMode``): HOLD, TAKEOFF, MISSION, RTL, LAND (PX4 AUTO sub modes) and OFFBOARD. READY

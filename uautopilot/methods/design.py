@@ -14,7 +14,7 @@ equation (:mod:`uautopilot.methods.ustatespace`). This module builds that desire
 All return a :class:`LinearDesign`. Its ``B_d`` is the input matrix of the external input w in
 eq. (4.14): H for the state-feedback designs (the loop u = -K x + w, as in thesis (6.23) where
 B_d = Ts B) and the last unit column for :func:`companion` (eq. (4.17)). ``B_d w`` is *not* a
-reference pre-gain: a set point r fed as w = r gives a steady state offset (THESIS_NOTES ch. 6).
+reference pre-gain: a set point r fed as w = r gives a steady state offset (docs/thesis.md §6.3).
 Use the tracking form of the controller, or w = N r with N from :func:`reference_gain`.
 """
 
@@ -312,8 +312,8 @@ def reference_gain(design: LinearDesign, C) -> np.ndarray:
     """Pre-gain N so that w = N r gives unit DC gain from r to y = C x.
 
     The steady state of x(k+1) = A_d x(k) + B_d N r is x_ss = (I - A_d)^-1 B_d N r, so
-    N = (C (I - A_d)^-1 B_d)^-1 (square case). This is the "proper pre-gain" THESIS_NOTES
-    ch. 6 asks for when the thesis form (4.14) is used with a set point.
+    N = (C (I - A_d)^-1 B_d)^-1 (square case). This is the pre-gain docs/thesis.md §4.1
+    asks for when the thesis form (4.14) is used with a set point.
 
     Raises DesignError (reason "no_dc_gain") if A_d has an eigenvalue at 1 or the DC gain
     matrix is singular.

@@ -182,7 +182,7 @@ def diophantine(a_c, *, r=None, r_roots=None) -> PolePlacementDesign:
             "degree",
         )
     # The printed (3.24) A_c = q^2 - 1.3205 q + 0.4966 is used as is; its poles are
-    # +0.66025 +/- 0.24631j (the text's "-0.6603" is a sign typo, THESIS_NOTES ch. 2-3).
+    # +0.66025 +/- 0.24631j (the text's "-0.6603" is a sign typo, docs/thesis.md §3.2).
     _check_monic_stable(ac, "A_c")
     n = ac.size - 1
     if (r is None) == (r_roots is None):

@@ -13,7 +13,7 @@ given as plain numbers on Python floats: the solver is one kernel run on rows or
 
 Root choice: the real root nearest the previous input ``u_prev`` that lies in
 ``[u_min, u_max]``. On the Hammerstein plant of ch. 3 this is also what Newton-Raphson started
-at the previous input (eq. 2.8) converges to (THESIS_NOTES, ch. 2-3).
+at the previous input (eq. 2.8) converges to (docs/thesis.md §2.1).
 
 Cases (``RootCase``), for each plant:
 

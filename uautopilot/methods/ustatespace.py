@@ -31,7 +31,7 @@ The desired-state forms
 -----------------------
 ``form="thesis"``: x_d = A_d x + B_d w, with the setpoint being w (thesis eq. (4.14)). With
 state-feedback designs B_d = H, so this is u = -K x + w; w is not a reference pre-gain, and a
-set point fed as w = r leaves an offset (THESIS_NOTES ch. 6: the pendulum cart ends at -0.213
+set point fed as w = r leaves an offset (docs/thesis.md §6.3: the pendulum cart ends at -0.213
 instead of 0.2). Use :func:`uautopilot.methods.design.reference_gain` if you want this form with a
 set
 point.

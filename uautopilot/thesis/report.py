@@ -11,7 +11,7 @@ class ReportRow:
     """One reproduced number.
 
     ``thesis`` is the value as printed in the thesis (text, since some are typos or ranges);
-    ``expected`` is the corrected value THESIS_NOTES.md gives, ``tol`` its absolute tolerance;
+    ``expected`` is the corrected value docs/thesis.md gives, ``tol`` its absolute tolerance;
     ``ours`` is what the code computed. ``note`` says where it comes from and any correction.
     """
 

@@ -1,4 +1,4 @@
-"""The thesis reproduction report: every reproducible number of THESIS_NOTES.md, recomputed.
+"""The thesis reproduction report: every reproducible number of docs/thesis.md, recomputed.
 
 Each case study in ``uautopilot.thesis.cases`` exposes ``report_rows()``; this module only gathers
 them

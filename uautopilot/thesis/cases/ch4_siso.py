@@ -5,7 +5,7 @@ inverted so that x2(k+1) equals the desired x_d2(k+1) of the closed loop
 A_c(q) = q^2 - 0.2 q + 0.3 (thesis eq. (4.35)), realised in the controllable canonical form
 A_d = [[0, 1], [-0.3, 0.2]], B_d = [0, 1]' (eq. (4.38)). Start x(0) = [-0.5, -0.5], w = 0.
 
-We follow the text, not the Appendix B listing (THESIS_NOTES ch. 4): the listing uses another
+We follow the text, not the Appendix B listing (docs/thesis.md §4.2): the listing uses another
 A_d (the ch. 3 polynomial 1.3205 / 0.4966), x1+ = 0.1 x1^2 + x2 in case I and x(0) = [1, 0.5]
 in case II.
 
@@ -20,7 +20,7 @@ What "overshoot" means in the thesis text ("x1 reaches the peak value ... with o
 0.12 / 0.16"): x1 starts at -0.5 and settles at its set point 0; the overshoot is the peak of
 x1 past 0 on the other side, max_k x1(k) - 0, in the units of x1 (not a percentage). Samples
 are numbered from 1 with x(0) as sample 1, as in the listing (``x1(1) = -0.5``). This gives
-0.1125 (case I, sample 3) and 0.1538 (case II, sample 4), the THESIS_NOTES values. The
+0.1125 (case I, sample 3) and 0.1538 (case II, sample 4), the values of docs/thesis.md §4.2. The
 printed 0.12 and 0.16 look read off the figures; of the printed peak times (5 s, 4 s) only
 case II's reproduces, and the settling times (13 s, 15 s) are not reproducible.
 """
@@ -150,7 +150,7 @@ def overshoot(run: CaseRun) -> tuple[float, int]:
 
 
 def report_rows() -> list[ReportRow]:
-    """Reproduced numbers of ch. 4 cases I and II (THESIS_NOTES ch. 4)."""
+    """Reproduced numbers of ch. 4 cases I and II (docs/thesis.md §4.2)."""
     rows: list[ReportRow] = []
     for case, section, printed, expected in (
         ("I", "ch4 case I", "0.12", 0.1125),

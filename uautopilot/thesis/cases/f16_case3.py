@@ -6,7 +6,7 @@ and the printed angle units), one input, the elevator. The printed discrete mode
 and the printed LQR gain K are used as given; the desired loop is A_d = G - H K (eq. (4.45)),
 and row 2 (angle of attack) is inverted (eqs. (4.47), (4.48)).
 
-Corrections to the printed text (THESIS_NOTES ch. 4):
+Corrections to the printed text (docs/thesis.md §4.3):
 
 - The printed lambda1 = 1 of eq. (4.47) is a typo: row 2 of x(k+1) = G x + H u has
   lambda0 = G[1] x = 0.893 x2 + 0.0799 x4 and lambda1 = H[1] = -0.045. With that lambda1
@@ -89,7 +89,7 @@ def plant_step(x: np.ndarray, u: np.ndarray) -> np.ndarray:
 def model() -> UStateSpaceModel:
     """Row 2 (alpha) of the linear model: lambda0 = G[1] x, lambda1 = H[1] = -0.045.
 
-    The thesis prints lambda1 = 1 in eq. (4.47): a typo (THESIS_NOTES ch. 4), with 1 the loop
+    The thesis prints lambda1 = 1 in eq. (4.47): a typo (docs/thesis.md §4.3), with 1 the loop
     would not be A_d.
     """
     return UStateSpaceModel(
@@ -137,7 +137,7 @@ def _eig_pairs(values: np.ndarray) -> tuple[float, float]:
 
 
 def report_rows() -> list[ReportRow]:
-    """Reproduced numbers of ch. 4 case III (THESIS_NOTES ch. 4)."""
+    """Reproduced numbers of ch. 4 case III (docs/thesis.md §4.3)."""
     s = "ch4 F-16 case III"
     design = desired_loop()
     small, large = _eig_pairs(design.poles)

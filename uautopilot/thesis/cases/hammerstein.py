@@ -12,7 +12,7 @@ Design (3.24-3.28): A_c = q^2 - 1.3205 q + 0.4966, R = q^2 - 0.9 q + 0.009, S = 
 T = A_c(1) = 0.1761. The thesis runs no listed simulation of this loop; ``simulate`` uses a
 unit step in w by default. Everything starts at rest at zero (y = U = w = 0, u(-1) = 0, so
 x(-1) = 1), which is also the zero initial state of the linear model 0.1761 / A_c, so the
-nonlinear loop must follow it exactly (THESIS_NOTES: y = U to 1e-12, y = linear to 1e-10,
+nonlinear loop must follow it exactly (docs/thesis.md §3.3: y = U to 1e-12, y = linear to 1e-10,
 step overshoot 4.70 %).
 """
 
@@ -38,7 +38,7 @@ from uautopilot.validate import finite_array
 
 SECTION = "ch3 Hammerstein"
 #: thesis eq. (3.24), as printed (its poles are +0.66025 +/- 0.24631j; the text's "-0.6603"
-#: is a sign typo, THESIS_NOTES ch. 2-3).
+#: is a sign typo, docs/thesis.md §3.2).
 THESIS_A_C = (1.0, -1.3205, 0.4966)
 #: thesis (3.26) with r1 = -0.9, r2 = 0.009 (text after 3.27).
 THESIS_R = (1.0, -0.9, 0.009)
@@ -193,7 +193,7 @@ def overshoot_percent(y: np.ndarray, final: float) -> float:
 def newton_agreement(run: HammersteinRun) -> float:
     """max |u_Newton - u| over the run, u_Newton = eq. (2.8) alone started at u(t-1).
 
-    THESIS_NOTES: Newton from the previous input picks the same root as the nearest-root
+    docs/thesis.md §2.1: Newton from the previous input picks the same root as the nearest-root
     rule on this plant.
     """
     u_prev = np.concatenate([[0.0], run.u[:-1]])
@@ -204,7 +204,7 @@ def newton_agreement(run: HammersteinRun) -> float:
 
 
 def report_rows() -> list[ReportRow]:
-    """The reproduced numbers of thesis ch. 3 (3.24-3.30) against THESIS_NOTES."""
+    """The reproduced numbers of thesis ch. 3 (3.24-3.30) against docs/thesis.md §3.3."""
     design = thesis_design()
     run = simulate(unit_step(60))
     r_roots = np.sort(design.r_roots.real)[::-1]

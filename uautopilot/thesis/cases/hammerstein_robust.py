@@ -12,7 +12,7 @@ Thesis-reproduction mode (``thesis_alpha_margin``)
     to simulations, boxes alpha1 and alpha2 independently (eqs. (3.36), (3.39): a box of two
     parameters, so 4 vertices), and applies the continuous-time test A'P + PA < 0 of eq. (3.7)
     (written for x' = A x, eq. (3.6)) to the companion matrix. This reproduces the printed
-    numbers (case II 0.4139; case I 1.1164, printed 1.1239, see THESIS_NOTES) but it is not a
+    numbers (case II 0.4139; case I 1.1164, printed 1.1239, docs/thesis.md §3.4) but it is not a
     stability test of the loop:
 
     * the loop is discrete-time (the controller (3.28) and A_c (3.24) are in the shift operator
@@ -25,7 +25,7 @@ Thesis-reproduction mode (``thesis_alpha_margin``)
     * alpha1 and alpha2 do not vary independently: both move with the single physical
       parameter a, so the box over-approximates the family; and the mismatched loop is of
       third order, not second;
-    * the alpha ranges come from a least squares fit that cannot be reproduced (THESIS_NOTES).
+    * the alpha ranges come from a least squares fit that cannot be reproduced (docs/thesis.md §8).
 
 Sound mode (``sound_margin``, the recommended default)
     Derive the exact closed loop under plant mismatch delta = a - 0.5 and apply the

@@ -6,7 +6,7 @@ input, the force on the cart u (N). Parameters: thesis Table 6.2.
 
 Linear design (section 6.3): the linearised model (6.11)/(6.21) is Euler-discretised at
 Ts = 0.01 s (eq. (6.22)) and an LQR gain with Q = diag(1, 0, 1, 0), R = 1 gives A_d (6.23).
-Corrections (THESIS_NOTES ch. 6):
+Corrections (docs/thesis.md §6.1):
 
 - The printed A3 = -0.9091 in (6.21) is a typo for -m l b / p = -0.4545 (p = I(M+m) + M m l^2).
   The printed A_d of (6.23) was computed *with* the typo, from the 4-decimal matrix (6.21) as
@@ -26,7 +26,7 @@ inversion is defined at every angle, and it is the row the thesis inverts in the
 lambda1 = Ts m l cos(phi) / D is zero at phi = +/- 90 deg and the force grows as 1/cos(phi).
 
 Set point: the cart should go to 0.2 m. The thesis form x_d = A_d x + B_d r leaves the cart
-at r / K[0] = -0.2128 m (B_d r is not a reference pre-gain; THESIS_NOTES gives -0.2137, which
+at r / K[0] = -0.2128 m (B_d r is not a reference pre-gain; docs/thesis.md §6.3 has -0.2137, which
 is the trough of the row-4 run with the printed design, at t = 5.56 s; the thesis says the
 final position "is not near the desired location (0.2)"). The
 tracking form x_d = x_ref + A_d (x - x_ref), x_ref = [0.2, 0, 0, 0], ends at 0.2 m.
@@ -93,7 +93,7 @@ class PendulumParams:
 TABLE_6_2 = PendulumParams()
 #: Sample time of (6.22), s.
 TS = 0.01
-#: LQR weights that reproduce (6.23) (THESIS_NOTES ch. 6).
+#: LQR weights that reproduce (6.23) (docs/thesis.md §6.1).
 Q = np.diag([1.0, 0.0, 1.0, 0.0])
 R = np.array([[1.0]])
 #: The printed (typo) value of A3 in (6.21); the correct one is -m l b / p = -0.4545.
@@ -346,7 +346,7 @@ K_CORRECTED_DESIGN = (-0.9398, -1.5812, 18.1993, 3.3660)
 
 
 def report_rows() -> list[ReportRow]:
-    """Reproduced numbers of ch. 6 (THESIS_NOTES ch. 6)."""
+    """Reproduced numbers of ch. 6 (docs/thesis.md §6)."""
     s = "ch6 pendulum"
     A, _ = linear_model()
     printed = lqr_design("printed")

@@ -2,14 +2,14 @@
 
 The design and controller are :mod:`uautopilot.vehicles.quadrotor.thesis_single_loop` (one 12-state
 LQR at hover, Ts = 0.05 s, the listing's Q and R; the vz, p, q, r rows inverted). This module
-runs them from the thesis's initial state and reports what THESIS_NOTES ch. 5 says is
+runs them from the thesis's initial state and reports what docs/thesis.md §5.4 and §5.5 say is
 reproducible.
 
 Initial state, thesis z up to our NED. The thesis starts from
 [0 0 -1 0 0 0 45deg 45deg 45deg 0 0 0] in a z-up frame: z = -1 is 1 m *below* the target.
 In NED (z down) 1 m below is z = +1, so ``X0_NED`` has z = +1 (the faithful conversion; the
 opposite sign would be 1 m above). The measured motor range confirms it: from z = +1 the linear
-loop's motors span 35.48-82.26 V^2 (the notes' 35.5-82.3); from z = -1 they would span
+loop's motors span 35.48-82.26 V^2 (docs/thesis.md §5.4: 35.5-82.3); from z = -1 they would span
 -0.51-46.27 V^2 (climbing needs more collective than descending). The thesis does not fix its
 x/y axes, so the sign of the three 45 deg angles in FRD is a choice; we keep +45 deg. On the
 linear model every one of the eight sign choices gives the same time and motor range (the
@@ -75,7 +75,7 @@ X0_THESIS_ZUP = (0.0, 0.0, -1.0, 0.0, 0.0, 0.0, _DEG45, _DEG45, _DEG45, 0.0, 0.0
 X0_NED = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, _DEG45, _DEG45, _DEG45, 0.0, 0.0, 0.0)
 #: Simulated samples: 10 s at Ts = 0.05 s.
 N_STEPS = 200
-#: "Within 2 cm" of THESIS_NOTES 5.4.2 (m), on the Euclidean position error.
+#: "Within 2 cm" of docs/thesis.md §5.4 (m), on the Euclidean position error.
 POSITION_TOL_M = 0.02
 #: A nonlinear run stops as tumbled when |pitch| reaches this (rad): near 90 deg the Euler
 #: rates of (5.16) are undefined and the plant cannot be integrated further.
@@ -234,7 +234,7 @@ def diverged(run: Ch5Run) -> bool:
 
 
 def report_rows() -> list[ReportRow]:
-    """Reproduced numbers of thesis 5.4.2 and 5.4.3 (THESIS_NOTES ch. 5)."""
+    """Reproduced numbers of thesis 5.4.2 and 5.4.3 (docs/thesis.md §5.4, §5.5)."""
     s = "ch5 quadrotor"
     design = thesis_single_loop_design()
     lin = simulate_linear(design=design)
@@ -260,7 +260,7 @@ def report_rows() -> list[ReportRow]:
             40.875,
             float(design.u_hover[0]),
             1e-9,
-            "m g / (4 k cm); THESIS_NOTES: sum 163.5 V^2",
+            "m g / (4 k cm); docs/thesis.md §5.1: sum 163.5 V^2",
         ),
         ReportRow(
             s,
@@ -278,8 +278,8 @@ def report_rows() -> list[ReportRow]:
             3.0,
             settle_time(lin),
             0.5,
-            f"THESIS_NOTES: about 3 s; we measure {settle_time(lin):.2f} s from z = +1 m NED "
-            "(thesis z = -1 m, z up)",
+            f"docs/thesis.md §5.4: about 3 s; we measure {settle_time(lin):.2f} s from z = +1 m "
+            "NED (thesis z = -1 m, z up)",
         ),
         ReportRow(
             s,
@@ -288,7 +288,7 @@ def report_rows() -> list[ReportRow]:
             35.5,
             float(lin.u.min()),
             0.1,
-            "THESIS_NOTES 35.5-82.3 V^2; " + nl_note,
+            "docs/thesis.md §5.4: 35.5-82.3 V^2; " + nl_note,
         ),
         ReportRow(
             s,
@@ -324,7 +324,7 @@ def report_rows() -> list[ReportRow]:
             0.0,
             float(tp.position_error_m[-1]),
             POSITION_TOL_M,
-            "converges (THESIS_NOTES 5.4.3)",
+            "converges (docs/thesis.md §5.5)",
         ),
         ReportRow(
             s,

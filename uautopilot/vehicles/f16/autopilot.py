@@ -258,7 +258,7 @@ def case3_loop() -> RowInversion:
     """Thesis ch. 4 case III with this module's loop: printed G, H, K, alpha row inverted.
 
     thesis eqs. (4.44)-(4.48); lambda1 = H[1] = -0.045 (the printed lambda1 = 1 is a typo,
-    THESIS_NOTES ch. 4); dt = 0.1 s (the printed G is a 0.1 s discretisation).
+    docs/thesis.md §4.3); dt = 0.1 s (the printed G is a 0.1 s discretisation).
     """
     from uautopilot.thesis.cases import f16_case3 as c3
 

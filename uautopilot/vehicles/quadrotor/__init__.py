@@ -3,5 +3,5 @@
 
 Frames: NED world, FRD body. State x = [x y z vx vy vz phi theta psi p q r] (12), input
 u = [u1 u2 u3 u4] squared motor voltages in V^2 (thesis eq. 5.17 with the corrections listed
-in THESIS_NOTES.md, chapter 5).
+in docs/thesis.md §5.2).
 """

@@ -1,9 +1,9 @@
 """Motor allocation with torque-priority saturation into the [u_min, u_max] V^2 box.
 
 The exact allocation solves the 4x4 lambda1 system [T, tau_x, tau_y, tau_z] = M u
-(``dynamics.allocation_matrix``; THESIS_NOTES ch. 5: the listing's mixer is not its inverse).
+(``dynamics.allocation_matrix``; docs/thesis.md §5.3: the listing's mixer is not its inverse).
 A naive per-motor clamp of that u loses the torque differentials when the collective is near a
-limit, and diverges from the thesis's 45-degree start (THESIS_NOTES ch. 5, 5.4.3). Here, in
+limit, and diverges from the thesis's 45-degree start (docs/thesis.md §5.3, §5.5). Here, in
 order of priority (as PX4's mixer desaturation does):
 
 1. roll/pitch torques are kept; if their differential alone does not fit in the box, it is

@@ -1,6 +1,6 @@
 """Quadrotor flight controller: a U-state-space cascade designed by LQR at hover.
 
-THESIS_NOTES ch. 5 ("the outer loop"): the thesis leaves the position loop vague; this is the
+docs/thesis.md §5.6 ("the outer loop"): the thesis leaves the position loop vague; this is the
 cascade that keeps to the U-state-space idea (thesis eqs. 4.14, 4.20-4.21) at every level:
 
 1. Outer loop, per axis: a linear design (dlqr on the error state [integral of position error,

@@ -34,7 +34,7 @@ body in +z_body (yaw right, clockwise seen from above) they spin counter-clockwi
 above; motors 2 and 4 spin clockwise. Rotor gyroscopic and inflow effects are not modelled
 (nor in the thesis).
 
-Corrections to the printed (5.17), following THESIS_NOTES.md ch. 5:
+Corrections to the printed (5.17), as listed in docs/thesis.md §5.2:
 
 - Rotation: the standard ZYX matrix body -> NED, R = Rz(psi) Ry(theta) Rx(phi). The printed
   v_y row has cos(phi) sin(psi) sin(theta) + cos(psi) sin(phi); it must read
@@ -372,7 +372,7 @@ def allocation_inverse(params: QuadrotorParams) -> np.ndarray:
     """The exact inverse of ``allocation_matrix``: u = M^-1 @ [T, tau_x, tau_y, tau_z].
 
     Computed as the solve of the 4x4 system (the thesis listing's mixer is not this inverse:
-    it doubles collective and yaw and halves roll and pitch, THESIS_NOTES ch. 5).
+    it doubles collective and yaw and halves roll and pitch, docs/thesis.md §5.3).
     """
     return np.linalg.solve(allocation_matrix(params), np.eye(N_INPUT))
 
@@ -406,7 +406,7 @@ def hover_linearisation(
     Hover: level (phi = theta = 0), at rest, still air, u = hover_input. State and input are
     deviations from that point. With T/m = g at hover, the tilt columns are
     d v_dot / d phi = g (-sin psi, cos psi, 0) and d v_dot / d theta = -g (cos psi, sin psi, 0)
-    (at psi = 0: +g phi -> +vy, -g theta -> -vx in NED: the "+/- g" of THESIS_NOTES 5.4.2);
+    (at psi = 0: +g phi -> +vy, -g theta -> -vx in NED: the "+/- g" of docs/thesis.md §5.4);
     A[ATT, RATE] = I (5.16 at level); the gyroscopic terms are bilinear and vanish.
     B: -k cm / m = -0.06 m/s^2 per V^2 in the vz row (thrust is up, -z), the torque rows
     divided by the inertias in the rate rows.

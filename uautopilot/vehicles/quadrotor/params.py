@@ -102,7 +102,7 @@ class QuadrotorParams:
     def hover_u_per_motor_v2(self) -> float:
         """Squared voltage per motor that balances the weight, m g / (4 k cm) (V^2).
 
-        40.875 V^2 for the thesis vehicle (THESIS_NOTES ch. 5: sum u = 163.5 V^2).
+        40.875 V^2 for the thesis vehicle (docs/thesis.md §5.1: sum u = 163.5 V^2).
         """
         return self.weight_n / (4.0 * self.thrust_per_u)
 
@@ -184,7 +184,7 @@ def _check_number(params: QuadrotorParams, name: str, *, lower: float, strict: b
 # (kd, Ixx, Iyy, Izz, cm), with the listing's typos corrected: it prints "Ixx = 5-3;",
 # "Iyy = 5-3;" and "Izz = 1-2;", which MATLAB evaluates to 2, 2 and -1 kg m^2 (that is where
 # the printed B of (5.30) and H of (5.33) come from: L k cm / 2 = 0.00375, b cm / -1 = -0.001).
-# The intended values are 5e-3, 5e-3 and 1e-2 kg m^2 (THESIS_NOTES ch. 5).
+# The intended values are 5e-3, 5e-3 and 1e-2 kg m^2 (docs/thesis.md §5.1).
 THESIS_QUADROTOR = QuadrotorParams(
     mass_kg=0.5,
     arm_length_m=0.25,

@@ -8,7 +8,7 @@ the attitude are not inverted: they follow through the plant, steered by the gai
 sit in the inverted rows. This is not the production flight controller (that is the cascade of
 :mod:`uautopilot.vehicles.quadrotor.cascade`); it is the thesis's design, kept as a case study.
 
-What is reproduced, and the departures from the printed text (THESIS_NOTES ch. 5, 5.4.2):
+What is reproduced, and the departures from the printed text (docs/thesis.md §5.4):
 
 - True parameters (``THESIS_QUADROTOR``). The printed B (5.30) and H (5.33) come from the
   listing's "Ixx = 5-3" typo (2 kg m^2) and its Ts = 0.5 s (H = 0.5 B); we use the intended
@@ -24,7 +24,7 @@ What is reproduced, and the departures from the printed text (THESIS_NOTES ch. 5
 - The four rows are solved together as one 4x4 system
   (:func:`uautopilot.methods.ustatespace.invert`);
   the listing's mixer that turns the four row solutions into motor inputs is not the inverse
-  of the torque rows (THESIS_NOTES ch. 5), and its lambda1 is the continuous B, not Ts B.
+  of the torque rows (docs/thesis.md §5.3), and its lambda1 is the continuous B, not Ts B.
 
 The linear variant (``model="linear"``) inverts the rows of x(k+1) = G x + H (u - u_hover):
 lambda0 = G[rows] x - H[rows] u_hover, lambda1 = H[rows]. Since A_d = G - H K and H[rows] is
@@ -35,7 +35,7 @@ x(k+1) = x + Ts (drift(x) + input_matrix(x) u): lambda0 = (x + Ts drift(x))[rows
 lambda1 = Ts input_matrix(x)[rows] (thesis (5.45)-(5.46), with the thrust-axis and
 gyroscopic-sign corrections of ``dynamics``). At the 45 deg start the vz row needs far more
 collective than the motors have, and a per-motor clamp then loses the torque differentials
-(THESIS_NOTES 5.4.3); ``saturation="torque_priority"`` keeps them.
+(docs/thesis.md §5.5); ``saturation="torque_priority"`` keeps them.
 """
 
 from __future__ import annotations
