@@ -29,7 +29,7 @@ TOL = 1e-5  # bisection tolerance used throughout
 
 
 def spec_cubic(delta: float) -> np.ndarray:
-    """THESIS_NOTES: q^3 - (1.3205 + delta) q^2 + (0.4966 + 0.9 delta) q - 0.009 delta."""
+    """docs/thesis.md §3.4: q^3 - (1.3205 + delta) q^2 + (0.4966 + 0.9 delta) q - 0.009 delta."""
     return np.array([1.0, -(1.3205 + delta), 0.4966 + 0.9 * delta, -0.009 * delta])
 
 

@@ -24,7 +24,7 @@ def test_row_two_follows_the_desired_state_exactly(case):
 def test_case_one_overshoot():
     run = ch4_siso.simulate("I")
     peak, sample = ch4_siso.overshoot(run)
-    assert peak == pytest.approx(0.1125, abs=5e-4)  # THESIS_NOTES: about 0.11 (0.1125)
+    assert peak == pytest.approx(0.1125, abs=5e-4)  # docs/thesis.md §4.2: 0.1125
     assert sample == 3
     # case I in closed form for the first samples: x(1) = [-0.25, 0.05], x(2) = [0.1125, 0.085]
     np.testing.assert_allclose(run.x[1], [-0.25, 0.05], atol=1e-15)
@@ -34,7 +34,7 @@ def test_case_one_overshoot():
 def test_case_two_overshoot_at_sample_four():
     run = ch4_siso.simulate("II")
     peak, sample = ch4_siso.overshoot(run)
-    assert peak == pytest.approx(0.154, abs=5e-4)  # THESIS_NOTES: 0.154 at sample 4
+    assert peak == pytest.approx(0.154, abs=5e-4)  # docs/thesis.md §4.2: 0.154 at sample 4
     assert sample == 4
 
 

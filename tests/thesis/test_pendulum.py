@@ -71,7 +71,7 @@ def test_nonlinear_tracking_form_ends_at_the_reference():
 def test_nonlinear_thesis_form_keeps_the_b_d_r_offset():
     run = pendulum.simulate_nonlinear("thesis", variant="printed")
     K = pendulum.lqr_design("printed").K
-    # THESIS_NOTES: the cart ends near -0.2137 instead of 0.2; exactly at r / K[0]
+    # docs/thesis.md §6.3: the cart ends near -0.2137 instead of 0.2; exactly at r / K[0]
     assert run.x[-1, 0] == pytest.approx(-0.2137, abs=1e-3)
     assert run.x[-1, 0] == pytest.approx(pendulum.CART_REFERENCE_M / K[0, 0], abs=1e-6)
 

@@ -127,11 +127,11 @@ def test_linear_tracking_a_position_reference():
     np.testing.assert_allclose(u, DESIGN.u_hover - DESIGN.K @ (x - ref), rtol=0, atol=1e-12)
 
 
-def test_linear_case_reproduces_the_notes():
+def test_linear_case_reproduces_the_thesis_figures():
     run = ch5.simulate_linear(design=DESIGN)
     assert np.max(np.abs(run.u_inverted - run.u_lqr)) <= 1e-12
     np.testing.assert_array_equal(run.u, run.u_inverted)  # no saturation requested
-    # THESIS_NOTES 5.4.2: within 2 cm by about 3 s; motors in 35.5-82.3 V^2
+    # docs/thesis.md §5.4: within 2 cm by about 3 s; motors in 35.5-82.3 V^2
     t = ch5.settle_time(run)
     assert t == pytest.approx(3.0, abs=0.5)
     assert np.all(run.position_error_m[run.t >= t] < 0.02)
@@ -143,7 +143,7 @@ def test_linear_case_reproduces_the_notes():
 
 def test_ned_conversion_sign_is_the_one_the_motor_range_confirms():
     # Thesis z = -1 (z up) is 1 m below: NED z = +1. The other sign (1 m above) needs less
-    # collective than hover and its motor range leaves the notes' 35.5-82.3 V^2.
+    # collective than hover and its motor range leaves the documented 35.5-82.3 V^2.
     assert ch5.X0_NED[Z] == -ch5.X0_THESIS_ZUP[Z] == 1.0
     above = ch5.simulate_linear(
         design=DESIGN, x0=np.array(ch5.X0_NED) * np.r_[1, 1, -1, np.ones(9)]
@@ -253,7 +253,7 @@ def test_clamp_and_torque_priority_flags():
 
 
 def test_listing_sample_time_diverges_on_the_nonlinear_plant():
-    # THESIS_NOTES 5.4.2: the listing's Ts = 0.5 s converges on the linear model only.
+    # docs/thesis.md §5.4: the listing's Ts = 0.5 s converges on the linear model only.
     slow = thesis_single_loop_design(dt=0.5)
     assert slow.loop.spectral_radius < 1.0
     assert ch5.simulate_linear(design=slow, n_steps=40).position_error_m[-1] < 0.02

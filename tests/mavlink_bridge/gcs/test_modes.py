@@ -1,4 +1,4 @@
-"""PX4 custom modes, base_mode flags, MAV_STATE and the HEARTBEAT (MAVLINK_NOTES)."""
+"""PX4 custom modes, base_mode flags, MAV_STATE and the HEARTBEAT (docs/mavlink.md §3)."""
 
 import pytest
 
@@ -7,8 +7,8 @@ from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.link import decode_frame, mavlink
 from uautopilot.errors import InvalidInputError
 
-# custom_mode = (main << 16) | (sub << 24), worked out by hand for every mode in MAVLINK_NOTES
-NOTES_MODES = [
+# custom_mode = (main << 16) | (sub << 24), worked out by hand for every mode in docs/mavlink.md §3
+DOCUMENTED_MODES = [
     ("MANUAL", 1, 0, 65_536, None),
     ("ALTCTL", 2, 0, 131_072, None),
     ("POSCTL", 3, 0, 196_608, None),
@@ -23,8 +23,8 @@ NOTES_MODES = [
 ]
 
 
-@pytest.mark.parametrize(("name", "main", "sub", "custom", "mode"), NOTES_MODES)
-def test_encode_decode_every_notes_mode(name, main, sub, custom, mode):
+@pytest.mark.parametrize(("name", "main", "sub", "custom", "mode"), DOCUMENTED_MODES)
+def test_encode_decode_every_documented_mode(name, main, sub, custom, mode):
     assert modes.encode_custom_mode(main, sub) == custom
     assert modes.split_custom_mode(custom) == (main, sub)
     assert modes.decode_custom_mode(custom) is mode

@@ -103,7 +103,7 @@ class LinearPlant:
 
 def test_case3_reproduced_with_the_f16_row_inversion():
     loop = case3_loop()
-    # A_d = G - H K matches the printed A_d (4.45) to 1e-3 (THESIS_NOTES ch. 4)
+    # A_d = G - H K matches the printed A_d (4.45) to 1e-3 (docs/thesis.md §4.3)
     assert np.abs(loop.design.A_d - c3.A_D_PRINTED).max() < 1e-3
     mags = np.sort(np.abs(loop.design.poles))
     assert mags[0] == pytest.approx(0.7455, abs=1e-4)

@@ -33,7 +33,7 @@ def test_thesis_parameters_and_derived_values():
     assert P.mass_kg == 0.5 and P.arm_length_m == 0.25
     assert (P.ixx_kg_m2, P.iyy_kg_m2, P.izz_kg_m2) == (5e-3, 5e-3, 1e-2)
     assert P.thrust_per_u == pytest.approx(0.03, rel=1e-12)
-    assert P.thrust_per_u / P.mass_kg == pytest.approx(0.06, rel=1e-12)  # THESIS_NOTES
+    assert P.thrust_per_u / P.mass_kg == pytest.approx(0.06, rel=1e-12)  # docs/thesis.md §5.1
     assert P.hover_u_per_motor_v2 == pytest.approx(40.875, rel=1e-12)
     assert 4 * P.hover_u_per_motor_v2 == pytest.approx(163.5, rel=1e-12)
     assert P.max_thrust_to_weight == pytest.approx(12.0 / 4.905, rel=1e-12)
@@ -90,8 +90,8 @@ def test_allocation_rows_match_thesis_torques():
     assert tz == pytest.approx(BC * (10.0 - 20.0 + 35.0 - 70.0), rel=1e-12)  # (5.15)
 
 
-def test_allocation_inverse_equals_thesis_notes_closed_form():
-    # THESIS_NOTES: u1 = S/4 + Rl/2 + D/4, u2 = S/4 + P/2 - D/4, u3 = S/4 - Rl/2 + D/4,
+def test_allocation_inverse_equals_the_documented_closed_form():
+    # docs/thesis.md §5.3: u1 = S/4 + Rl/2 + D/4, u2 = S/4 + P/2 - D/4, u3 = S/4 - Rl/2 + D/4,
     # u4 = S/4 - P/2 - D/4 with S = T/(k cm), Rl = tau_x/(L k cm), P = tau_y/(L k cm),
     # D = tau_z/(b cm).
     closed = np.array(
@@ -196,7 +196,7 @@ def test_rotation_matrix_is_standard_zyx():
 
 
 def test_horizontal_thrust_map_is_regular_at_45_deg_yaw():
-    # THESIS_NOTES: with the printed v_y sign the map (phi, theta) -> horizontal thrust is
+    # docs/thesis.md §5.2: with the printed v_y sign the map (phi, theta) -> horizontal thrust is
     # singular at psi = 45 deg. With the standard matrix its Jacobian has determinant 1.
     eps = 1e-6
 
