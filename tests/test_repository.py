@@ -1,7 +1,7 @@
 """The repository stands alone: it cites only documents it contains.
 
 Every background fact the code relies on is in ``docs/`` (thesis.md, mavlink.md, f16.md). No
-tracked text file may point at notes kept outside the repository, and every ``docs/NAME.md``
+tracked text file may point at notes kept outside the repository, and every docs/<name>.md
 cited anywhere must exist, with the numbered section a citation names (a docs/<name>.md
 followed by "§5.2" needs a heading "5.2" in that document).
 """
@@ -26,9 +26,9 @@ FORBIDDEN = (
     "/work/" + "shared",
     "shared/" + "seed",
 )
-#: ``shared/`` followed by one of the outside notes' names (``shared/SOMETHING.md``).
+#: ``shared/`` followed by a name in capitals and ``.md``, as the outside notes were named.
 OUTSIDE_NOTE = re.compile(r"\bshared/[A-Z][A-Z0-9_]*\.md")
-#: A citation of a project document: docs/NAME.md, optionally followed by a section "§5.2".
+#: A citation of a project document: docs/<name>.md, optionally followed by a section "§5.2".
 DOC_CITATION = re.compile(r"\bdocs/([\w.-]+?)\.md(?:,?\s*§\s*(\d+(?:\.\d+)*))?")
 #: A numbered heading of a document: "## 5. Title" or "### 5.2 Title".
 NUMBERED_HEADING = re.compile(r"^#{2,6}\s+(\d+(?:\.\d+)*)\.?\s", flags=re.MULTILINE)
