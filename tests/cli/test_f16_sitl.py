@@ -4,17 +4,15 @@ the aircraft cannot reach refused at upload with the reason."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from mavlink_bridge.gcs_client import VehicleError
 from sim.f16_flight import fly_f16_mission
+from tests.support.common import MISSIONS
 from uautopilot.cli.mission_files import load_mission
 from uautopilot.cli.sitl import fly_sitl
 from uautopilot.mission.model import MavCmd, MavFrame, Mission, MissionItem
 
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 FT = 0.3048
 
 

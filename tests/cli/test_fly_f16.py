@@ -3,9 +3,8 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+from tests.support.common import MISSIONS
 
 
 def test_fly_f16_box_from_the_cli():

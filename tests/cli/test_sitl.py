@@ -13,10 +13,9 @@ import pytest
 
 from mavlink_bridge.tlog import TlogReader
 from sim.flight import fly_mission
+from tests.support.common import MISSIONS
 from uautopilot.cli.mission_files import load_mission
 from uautopilot.cli.sitl import fly_sitl, free_port
-
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
 
 @pytest.fixture(scope="module")

@@ -5,18 +5,17 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.support.common import REPO
 
 
 @pytest.fixture(scope="module")
 def thesis_run() -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "uautopilot", "thesis"],
-        cwd=ROOT,
+        cwd=REPO,
         capture_output=True,
         text=True,
         timeout=120,

@@ -16,11 +16,10 @@ import pytest
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.link import decode_frame, mavlink
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
+from tests.support.common import HOME
 from uautopilot.cli.sitl import free_port
-from uautopilot.mission.model import HomePosition
 from uautopilot.vehicles.events import CurrentItemChanged, MissionState
 
-HOME = HomePosition(47.397742, 8.545594, 488.0)
 MAVSDK = (245, 190)
 PEER = ("127.0.0.1", 14540)
 DT = 1.0 / 250.0

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.support.common import HOME, MISSIONS
 from uautopilot.cli.mission_files import load_mission, save_mission
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.formats import dump_plan, dump_wpl, parse_plan, parse_wpl
@@ -27,8 +28,6 @@ from uautopilot.mission.model import (
     to_local,
 )
 
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
-HOME = HomePosition(47.397742, 8.545594, 488.0)
 NAN = math.nan
 
 HOME_LINE = "0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488\t1"

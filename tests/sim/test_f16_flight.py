@@ -3,20 +3,19 @@ autopilot through the missions in missions/ (the issue's acceptance figures)."""
 
 import itertools
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from sim.f16 import F16InitialCondition, F16Sim, linearise
 from sim.f16_flight import F16FlightConfig, fly_f16_mission
+from tests.support.common import MISSIONS
 from uautopilot.cli.mission_files import load_mission
 from uautopilot.mission.model import MavCmd, MavFrame, Mission, MissionError, MissionItem, to_local
 from uautopilot.vehicles.f16 import state as S
 from uautopilot.vehicles.f16.autopilot import F16Autopilot, F16Setpoint
 from uautopilot.vehicles.f16.model import F16LinearModel
 
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 FT = 0.3048
 
 

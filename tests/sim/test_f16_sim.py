@@ -18,13 +18,13 @@ from sim.f16 import (
     TrimError,
     trim,
 )
+from tests.support.common import EDWARDS
 from uautopilot.errors import InvalidInputError
 from uautopilot.methods.discretise import zoh
 from uautopilot.mission.model import HomePosition, geodetic_to_ned
 from uautopilot.vehicles.f16 import state as S
 
 SEA = HomePosition(0.0, 0.0, 0.0)
-EDWARDS = HomePosition(34.9054, -117.8839, 702.0)
 V502 = 502.0 * FT  # F16_NOTES's trim speed, m/s
 DT = 0.01
 

@@ -3,17 +3,15 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from sim.flight import FlightConfig, fly_mission
+from tests.support.common import MISSIONS
 from uautopilot.cli.mission_files import load_mission
 from uautopilot.mission.model import to_local
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
-
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
 
 @pytest.fixture(scope="module")

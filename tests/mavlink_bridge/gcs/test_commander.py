@@ -12,13 +12,12 @@ from mavlink_bridge.gcs.failsafe import FailsafeAction
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.offboard import OffboardReceiver
 from mavlink_bridge.gcs.telemetry import LandedState, Telemetry, VehicleSnapshot
-from mavlink_bridge.link import decode_frame, mavlink
-from uautopilot.mission.model import HomePosition
+from mavlink_bridge.link import mavlink
+from tests.support.common import HOME
+from tests.support.wire import GCS, wire
 
 NAN = math.nan
-GCS = (255, 190)  # sender system / component
 PEER = ("127.0.0.1", 14550)
-HOME = HomePosition(47.397742, 8.545594, 488.0)
 
 
 class FakeVehicle:
@@ -70,11 +69,6 @@ class FakeVehicle:
 
     def named(self, name):
         return [c for c in self.calls if c[0] == name]
-
-
-def wire(msg, src=GCS):
-    mav = mavlink.MAVLink(None, srcSystem=src[0], srcComponent=src[1])
-    return decode_frame(msg.pack(mav))
 
 
 def long(command, p=(NAN,) * 7, target=(1, 1), confirmation=0, src=GCS):

@@ -12,21 +12,13 @@ import struct
 import pytest
 
 from mavlink_bridge.gcs.mission_protocol import INT32_MAX, MissionProtocol, WireItem, statustext
-from mavlink_bridge.link import decode_frame, mavlink
+from mavlink_bridge.link import mavlink
+from tests.support.common import HOME
+from tests.support.wire import MAVSDK, VEHICLE, wire
 from uautopilot.mission.formats import parse_wpl
 from uautopilot.mission.model import HomePosition, MavMissionResult, MissionItem
 
-VEHICLE = (1, 1)
-MAVSDK = (245, 190)
 MAVPROXY = (255, 230)
-HOME = HomePosition(lat_deg=47.397742, lon_deg=8.545594, alt_amsl_m=488.0)
-
-
-def wire(msg, src):
-    """Pack ``msg`` as sent by ``src`` (system, component) and parse it back."""
-    parsed = decode_frame(msg.pack(mavlink.MAVLink(None, srcSystem=src[0], srcComponent=src[1])))
-    assert parsed.get_type() == msg.get_type()
-    return parsed
 
 
 def send(proto, msg, src=MAVSDK, now=0.0):

@@ -8,19 +8,14 @@ import pymap3d
 import pytest
 
 from mavlink_bridge.gcs.offboard import OffboardReceiver
-from mavlink_bridge.link import decode_frame, mavlink
+from mavlink_bridge.link import mavlink
+from tests.support.common import HOME
+from tests.support.wire import MAVSDK, wire
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission.model import HomePosition
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 NAN = math.nan
 PEER = ("127.0.0.1", 14540)
-HOME = HomePosition(47.397742, 8.545594, 488.0)
-
-
-def wire(msg):
-    mav = mavlink.MAVLink(None, srcSystem=245, srcComponent=190)
-    return decode_frame(msg.pack(mav))
 
 
 def local(
@@ -29,7 +24,8 @@ def local(
     return wire(
         mavlink.MAVLink_set_position_target_local_ned_message(
             0, target[0], target[1], frame, mask, *pos, *vel, *acc, yaw, yaw_rate
-        )
+        ),
+        MAVSDK,
     )
 
 
@@ -50,7 +46,8 @@ def global_int(mask, lat_deg, lon_deg, alt, frame=6, vel=(0, 0, 0), yaw=0.0):
             0,
             yaw,
             0,
-        )
+        ),
+        MAVSDK,
     )
 
 

@@ -19,20 +19,13 @@ from mavlink_bridge.gcs.parameters import (
     to_cascade_gains,
     to_navigator_params,
 )
-from mavlink_bridge.link import decode_frame, mavlink
+from mavlink_bridge.link import mavlink
+from tests.support.wire import GCS, VEHICLE, wire
 from uautopilot.errors import InvalidInputError
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains
 from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
 
-VEHICLE = (1, 1)
-GCS = (255, 190)
 REAL32, INT32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
-
-
-def wire(msg, src):
-    parsed = decode_frame(msg.pack(mavlink.MAVLink(None, srcSystem=src[0], srcComponent=src[1])))
-    assert parsed.get_type() == msg.get_type()
-    return parsed
 
 
 def send(table, msg, src=GCS):

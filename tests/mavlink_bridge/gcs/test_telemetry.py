@@ -18,10 +18,9 @@ from mavlink_bridge.gcs.telemetry import (
     VehicleSnapshot,
 )
 from mavlink_bridge.link import decode_frame, mavlink
+from tests.support.common import HOME
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission.model import HomePosition
 
-HOME = HomePosition(47.397742, 8.545594, 488.0)
 ATT = mavlink.MAVLINK_MSG_ID_ATTITUDE
 HB = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT

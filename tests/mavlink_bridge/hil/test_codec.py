@@ -13,10 +13,10 @@ from scipy.spatial.transform import Rotation
 from mavlink_bridge.hil import codec as hc
 from mavlink_bridge.hil.codec import mavlink
 from mavlink_bridge.link import decode_frame
+from tests.support.common import HOME
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission.model import HomePosition, geodetic_to_ned, ned_to_geodetic
+from uautopilot.mission.model import geodetic_to_ned, ned_to_geodetic
 
-HOME = HomePosition(47.397742, 8.545594, 488.0)
 G = 9.81  # the thesis quadrotor's gravity (the plant passes its own)
 EPS32 = 2.0**-24  # float32 unit roundoff: |fl(x) - x| <= EPS32 |x|
 

@@ -14,11 +14,10 @@ from mavlink_bridge.link import Link
 from mavlink_bridge.sim_link import SimulatorLink
 from sim.f16 import F16InitialCondition, F16Sim
 from sim.server import F16Vehicle, SimulatorServer
+from tests.support.common import EDWARDS
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission.model import HomePosition
 from uautopilot.vehicles.f16 import state as S
 
-EDWARDS = HomePosition(34.9054, -117.8839, 702.0)
 DT = 0.01
 
 

@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
+from tests.support.common import EDWARDS as HOME
 from uautopilot.mission.model import (
-    HomePosition,
     MavCmd,
     MavFrame,
     MavMissionResult,
@@ -35,7 +35,6 @@ from uautopilot.vehicles.f16.navigation import (
     speed_of_sound,
 )
 
-HOME = HomePosition(34.9054, -117.8839, 702.0)
 DT = 0.1
 FT = 0.3048
 

@@ -9,11 +9,11 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.support.common import HOME, MISSIONS
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.formats import parse_plan
 from uautopilot.mission.model import (
@@ -45,8 +45,6 @@ from uautopilot.vehicles.quadrotor.navigator import (
 )
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
-MISSIONS = Path(__file__).resolve().parents[3] / "missions"
-HOME = HomePosition(47.397742, 8.545594, 488.0)
 DT = 1.0 / 250.0
 NAN = math.nan
 REL = MavFrame.GLOBAL_RELATIVE_ALT

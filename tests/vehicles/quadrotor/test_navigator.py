@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.support.common import HOME, MISSIONS
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.formats import parse_plan, parse_wpl
 from uautopilot.mission.model import (
-    HomePosition,
     LocalMission,
     MavCmd,
     MavFrame,
@@ -37,8 +36,6 @@ from uautopilot.vehicles.quadrotor.navigator import (
     VehicleStateNed,
 )
 
-MISSIONS = Path(__file__).resolve().parents[3] / "missions"
-HOME = HomePosition(47.397742, 8.545594, 488.0)
 NAN = math.nan
 DT = 0.02
 REL = MavFrame.GLOBAL_RELATIVE_ALT

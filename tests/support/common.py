@@ -1,0 +1,28 @@
+"""What many tests share: the repository's paths and the homes they fly from.
+
+Import these (``from tests.support.common import HOME, MISSIONS``); fixtures live in the
+``conftest.py`` files.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from uautopilot.mission.model import HomePosition
+
+REPO = Path(__file__).resolve().parents[2]
+MISSIONS = REPO / "missions"
+README = REPO / "README.md"
+
+#: PX4 SITL's default home (Zurich): where the quadrotor tests take off.
+HOME = HomePosition(47.397742, 8.545594, 488.0)
+#: Edwards AFB: the F-16 tests' home (its start is 10,000 ft above it).
+EDWARDS = HomePosition(34.9054, -117.8839, 702.0)
+
+
+def home_arg(home: HomePosition) -> str:
+    """``home`` as the ``--home LAT,LON,ALT`` option of ``uautopilot sim`` / ``run``."""
+    return f"{home.lat_deg!r},{home.lon_deg!r},{home.alt_amsl_m!r}"
+
+
+HOME_ARG = home_arg(HOME)
