@@ -32,7 +32,7 @@ Conventions chosen here (the lead and other engineers rely on them):
   snapshot says ``armable`` (MAVSDK's ``is_armable``).
 - GPS_RAW_INT: fix 3D, 12 satellites (MAVSDK's fallback position check wants >= 8).
 - MISSION_CURRENT seq / total are in the WIRE numbering (what the mission protocol uploaded;
-  see engineer C1's mapping); total = UINT16_MAX when there is no mission (MAVLink).
+  see docs/mavlink.md §7, Numbering); total = UINT16_MAX when there is no mission (MAVLink).
 """
 
 from __future__ import annotations
