@@ -14,10 +14,10 @@ from mavlink_bridge.dashboard import ControllerLog, Dashboard, DashboardOptions,
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot
 from mavlink_bridge.link import decode_frame, mavlink
-from mavlink_bridge.runtime import _cascade_target
 from uautopilot.mission.model import Mission
 from uautopilot.vehicles.events import ItemReached
 from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
+from uautopilot.vehicles.quadrotor.stack import cascade_attitude_target
 
 
 class FlightRecording:
@@ -54,7 +54,7 @@ class FlightRecording:
                 mission_total=len(self.mission.items),
                 mission_state=int(g.mission_state),
                 setpoint=g.setpoint,
-                attitude_target=_cascade_target(controller) if flying else None,
+                attitude_target=cascade_attitude_target(controller) if flying else None,
             )
         )
         self._feed(self.telemetry.tick(t, t), t)

@@ -13,45 +13,41 @@ Each step of the lockstep simulator (``sim.server``):
 5. safety gate: motors off unless armed and a setpoint is being flown;
 6. send HIL_ACTUATOR_CONTROLS for this step, then report what happened.
 
-Steps 1 and 3-6 are the vehicle's: a flight stack (``RuntimeConfig.vehicle``) turns the
-simulator's step into the vehicle's state, and ``step(state, dt, offboard) -> (command,
-guidance output)`` runs its guidance, controller and gate. ``QuadrotorStack`` (here) is the
-quadrotor's guidance and U-state-space cascade; ``mavlink_bridge.f16_stack.F16Stack`` is the
-F-16's navigator and autopilot (HEARTBEAT MAV_TYPE_FIXED_WING, missions checked at upload
-with ``check_f16_mission``). The stack's ``guidance`` is the commander's ``Vehicle``.
+Steps 1 and 3-6 are the vehicle's (``RuntimeConfig.vehicle``, a name of
+``uautopilot.vehicles.registry``): its HIL codec (``mavlink_bridge.hil.vehicles``) turns the
+simulator's step into the vehicle's state and the command into HIL_ACTUATOR_CONTROLS, and its
+flight stack (``uautopilot.vehicles.stack``) runs guidance, controller and gate in
+``step(state, dt, offboard) -> (command, guidance output)``: the quadrotor's guidance and
+U-state-space cascade, or the F-16's navigator and autopilot (HEARTBEAT MAV_TYPE_FIXED_WING,
+missions checked at upload with ``check_f16_mission``). The stack's ``guidance`` is the
+commander's ``Vehicle``. ``uautopilot run`` (``uautopilot.cli.run``) is the command line.
+
+Observers: ``observers`` are called after each step with ``(time_usec, state, command,
+guidance output, stack, dt)`` (the controller log of ``--rrd`` is one, built by the caller).
 """
 
 from __future__ import annotations
 
-import argparse
-import signal
-import sys
-import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from mavlink_bridge.f16_stack import F16Stack
 from mavlink_bridge.gcs.commander import Commander
 from mavlink_bridge.gcs.endpoint import DEFAULT_GCS_URLS, GroundStationEndpoint
 from mavlink_bridge.gcs.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
 from mavlink_bridge.gcs.mission_protocol import MissionProtocol
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.offboard import OffboardReceiver
-from mavlink_bridge.gcs.parameters import (
-    DataLinkLossAction,
-    ParameterTable,
-    default_specs,
-    to_cascade_gains,
-    to_navigator_params,
-)
+from mavlink_bridge.gcs.parameters import DataLinkLossAction, ParameterTable, default_specs
 from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot, statustext
-from mavlink_bridge.link import LinkError, LossModel, mavlink
-from mavlink_bridge.sim_link import SimulatorLink, SimulatorLinkError
+from mavlink_bridge.hil.vehicles import CODECS
+from mavlink_bridge.link import LossModel, mavlink
+from mavlink_bridge.sim_link import SimulatorLink
 from mavlink_bridge.tlog import TlogWriter
-from uautopilot.errors import DesignError, InvalidInputError, UAutopilotError
-from uautopilot.mission.model import HomePosition
+from uautopilot.errors import InvalidInputError
+from uautopilot.mission.model import DEFAULT_HOME, HomePosition
 from uautopilot.vehicles.events import (
     CurrentItemChanged,
     ItemReached,
@@ -59,14 +55,12 @@ from uautopilot.vehicles.events import (
     MissionState,
     ModeChanged,
 )
-from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
-from uautopilot.vehicles.quadrotor.guidance import Guidance
-from uautopilot.vehicles.quadrotor.navigator import NavigatorParams, NavPhase
+from uautopilot.vehicles.quadrotor.cascade import CascadeGains
+from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
+from uautopilot.vehicles.registry import DEFAULT, vehicle
 
-#: PX4 SITL's default home (Zurich), the simulator's default too.
-DEFAULT_HOME = HomePosition(47.397742, 8.545594, 488.0)
 _ACTIONS = {
     DataLinkLossAction.DISABLED: FailsafeAction.NONE,
     DataLinkLossAction.HOLD: FailsafeAction.HOLD,
@@ -82,114 +76,40 @@ class RuntimeConfig:
     sim_url: str = "tcp:127.0.0.1:4560"
     gcs_urls: tuple[str, ...] = DEFAULT_GCS_URLS
     home: HomePosition = DEFAULT_HOME
-    control_hz: float = 250.0
+    #: the flight stack's rate; None: the vehicle's (quadrotor 250 Hz, F-16 100 Hz)
+    control_hz: float | None = None
     sim_timeout_s: float = 2.0
     connect_timeout_s: float = 10.0
     controller_params: QuadrotorParams = THESIS_QUADROTOR
     navigator: NavigatorParams = field(default_factory=NavigatorParams)
     tlog_path: str | None = None
     record_path: str | None = None
-    rrd_path: str | None = None  # rerun recording of the controller's internals (quadrotor)
     duration_s: float | None = None
     #: test option: drop this fraction of the ground-station frames each way (seeded)
     gcs_loss: float = 0.0
     gcs_loss_seed: int = 0
-    #: "quadrotor" (the thesis quadrotor) or "f16" (JSBSim's F-16, airborne; control_hz 100)
-    vehicle: str = "quadrotor"
+    #: a name of ``uautopilot.vehicles.registry`` ("quadrotor", "f16")
+    vehicle: str = DEFAULT
+    #: the design model of a vehicle that needs one (the F-16: ``sim.f16.linearise_trim``)
+    linearise: Callable | None = None
+    #: called after each step: ``observer(time_usec, state, command, output, stack, dt)``
+    observers: Sequence[Callable] = ()
 
     def __post_init__(self) -> None:
-        if self.vehicle not in VEHICLES:
-            raise InvalidInputError(
-                f"vehicle = {self.vehicle!r}: give one of {', '.join(VEHICLES)}"
-            )
+        try:
+            vehicle(self.vehicle)
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"RuntimeConfig.vehicle = {self.vehicle!r}: {exc}") from None
 
-
-VEHICLES = ("quadrotor", "f16")
-
-
-class QuadrotorStack:
-    """The quadrotor's flight stack: guidance (the commander's Vehicle), the U-state-space
-    cascade with its torque-priority allocation, and the motor gate."""
-
-    n_command = 4
-    mav_type = mavlink.MAV_TYPE_QUADROTOR
-
-    def __init__(self, cfg: RuntimeConfig, dt: float):
-        self._cfg = cfg
-        self._nav_base = cfg.navigator
-        self.gains_base = CascadeGains(dt=dt)
-        self.controller = QuadrotorCascade(cfg.controller_params, self.gains_base)
-        self.guidance = Guidance(cfg.home, cfg.navigator)
-        self._was_flying = False
-        self._flying = False
-        self._zeros = np.zeros(4)
-
-    validate = None  # missions are checked by uautopilot.mission.model alone
-
-    def state_of(self, step) -> np.ndarray:
-        return step.state
-
-    def step(self, x: np.ndarray, dt: float, offboard) -> tuple[np.ndarray, object]:
-        g = self.guidance.step(x, dt, offboard)  # 3. guidance
-        flying = g.armed and g.setpoint is not None
-        if flying and not self._was_flying:
-            self.controller.reset()
-        self._was_flying = self._flying = flying
-        u = self.controller.step(x, g.setpoint, dt) if flying else self._zeros  # 4.
-        return self._gate(u, g.armed, flying), g  # 5. safety gate
-
-    def _gate(self, u: np.ndarray, armed: bool, flying: bool) -> np.ndarray:
-        if not (armed and flying):
-            return np.zeros(4)
-        if len(u) == 4:  # the common case without numpy calls: all four within [0, 100]
-            a, b, c, d = u.tolist()
-            if 0.0 <= a <= 100.0 and 0.0 <= b <= 100.0 and 0.0 <= c <= 100.0 and 0.0 <= d <= 100.0:
-                return u.copy()  # what np.clip returns for it (-0.0 stays -0.0); NaN fails
-        if not np.all(np.isfinite(u)):
-            return np.zeros(4)
-        return np.clip(u, 0.0, 100.0)
-
-    def apply_params(self, values) -> list:
-        self.guidance.set_navigator_params(to_navigator_params(values, self._nav_base))
-        gains = to_cascade_gains(values, self.gains_base)
-        if gains != self.controller.gains:
-            try:
-                self.controller = QuadrotorCascade(self._cfg.controller_params, gains)
-            except DesignError as exc:
-                return statustext(mavlink.MAV_SEVERITY_ERROR, f"controller not changed: {exc}")
-        return []
-
-    def snapshot_u(self, u: np.ndarray) -> np.ndarray:
-        return u
-
-    def attitude_target(self):
-        """For ATTITUDE_TARGET: a callable reading the cascade's desired attitude and rates of
-        its last step (built only when telemetry sends it), or None when not flying."""
-        return _cascade_target(self.controller) if self._flying else None
-
-    def send_actuators(self, sim: SimulatorLink, u: np.ndarray, time_usec: int, armed: bool):
-        sim.send_actuators(u, time_usec, armed)
-
-    def record_row(self, g, x: np.ndarray) -> tuple:
-        sp = g.setpoint.position_ned if g.setpoint is not None else x[:3]
-        return sp, g.phase == NavPhase.CRUISE, self._flying and self.controller.last_saturated
-
-
-def _cascade_target(controller: QuadrotorCascade):
-    def read() -> tuple[float, ...]:
-        last = controller.last
-        return (
-            *(float(v) for v in last.attitude_desired[0]),
-            *(float(v) for v in last.rate_desired[0]),
-        )
-
-    return read
+    @property
+    def rate_hz(self) -> float:
+        return self.control_hz if self.control_hz is not None else vehicle(self.vehicle).control_hz
 
 
 class _Vehicle:
     """The commander's Vehicle: the guidance, with the wire numbering of the mission protocol."""
 
-    def __init__(self, guidance: Guidance, missions: MissionProtocol):
+    def __init__(self, guidance, missions: MissionProtocol):
         self._g = guidance
         self._m = missions
 
@@ -209,15 +129,19 @@ class AutopilotRuntime:
 
     def __init__(self, config: RuntimeConfig | None = None):
         self.config = cfg = config if config is not None else RuntimeConfig()
-        self.dt = 1.0 / cfg.control_hz
-        self.stack: QuadrotorStack | F16Stack
-        if cfg.vehicle == "f16":
-            self.stack = F16Stack(cfg.home, self.dt)
-        else:
-            self.stack = QuadrotorStack(cfg, self.dt)
+        self.spec = spec = vehicle(cfg.vehicle)
+        self.dt = 1.0 / cfg.rate_hz
+        self.stack = spec.make_stack(
+            cfg.home,
+            self.dt,
+            params=cfg.controller_params,
+            navigator=cfg.navigator,
+            linearise=cfg.linearise,
+        )
+        self.hil = CODECS[spec.name](cfg.home)
         self.missions = MissionProtocol(home=cfg.home, validator=self.stack.validate)
         self.params = ParameterTable(default_specs(cfg.navigator, CascadeGains(dt=self.dt)))
-        self.telemetry = Telemetry(vehicle_type=self.stack.mav_type)
+        self.telemetry = Telemetry(vehicle_type=spec.mav_type)
         self.offboard = OffboardReceiver(home=cfg.home)
         self.failsafe = GcsFailsafe()
         self.commander = Commander(
@@ -225,14 +149,7 @@ class AutopilotRuntime:
         )
         self._apply_params(self.params.take_changes())
         self._tlog = TlogWriter(cfg.tlog_path) if cfg.tlog_path else None
-        self._controller_log = None
-        if cfg.rrd_path is not None and cfg.vehicle == "quadrotor":
-            from mavlink_bridge.dashboard import ControllerLog, blueprint, new_recording
-
-            self._controller_rec = new_recording("uautopilot_controller")
-            self._controller_rec.save(cfg.rrd_path)
-            self._controller_rec.send_blueprint(blueprint(controller=True), make_active=True)
-            self._controller_log = ControllerLog(self._controller_rec)
+        self._observers = tuple(cfg.observers)
         self.endpoint = GroundStationEndpoint.open(
             cfg.gcs_urls,
             [
@@ -287,12 +204,12 @@ class AutopilotRuntime:
         stack = self.stack
         while True:
             step = self.sim.receive_state()  # 1. state
-            t_sim, t_wall, x = step.time_s, time.monotonic(), stack.state_of(step)
+            t_sim, t_wall, x = step.time_s, time.monotonic(), self.hil.state_of(step)
             self._time_usec = step.time_usec
             self.endpoint.poll(t_sim, t_wall)  # 2. ground stations
             out = self._sync()
             u, g = stack.step(x, self.dt, self.offboard.setpoint)  # 3.-5. guidance, control, gate
-            stack.send_actuators(self.sim, u, step.time_usec, g.armed)  # 6. actuators
+            self.sim.send(self.hil.encode_actuators(u, step.time_usec, g.armed))  # 6. actuators
             out += self._report(g)
             self.telemetry.update(self._snapshot(t_sim, x, u, g))
             self.endpoint.send(out)
@@ -328,7 +245,11 @@ class AutopilotRuntime:
         self.offboard.loss_timeout_s = float(values["COM_OF_LOSS_T"])
         self.failsafe.timeout_s = float(values["COM_DL_LOSS_T"])
         self.failsafe.action = _ACTIONS[DataLinkLossAction(int(values["NAV_DLL_ACT"]))]
-        return self.stack.apply_params(values)
+        return [
+            m
+            for text in self.stack.apply_params(values)
+            for m in statustext(mavlink.MAV_SEVERITY_ERROR, text)
+        ]
 
     def _report(self, g) -> list:
         out: list = []
@@ -358,23 +279,21 @@ class AutopilotRuntime:
             armed=self.commander.armed,
             mode=self.commander.mode,
             landed_state=int(g.landed_state),
-            u_v2=self.stack.snapshot_u(u),
+            u_v2=self.stack.telemetry_command(u),
             mission_current=self.missions.to_wire_seq(seq) if seq is not None else 0,
             mission_total=len(mission.items) if mission is not None else 0,
             mission_state=int(g.mission_state if mission is not None else MissionState.NO_MISSION),
             failsafe=self.commander.failsafe,
             setpoint=sp
-            if isinstance(sp := getattr(g, "setpoint", None), PositionSetpointNed)
+            if isinstance(sp := g.setpoint, PositionSetpointNed)
             else None,
-            attitude_target=target()
-            if (target := getattr(self.stack, "attitude_target", None))
-            else None,
-            alpha_deg=alpha(x) if (alpha := getattr(self.stack, "alpha_deg", None)) else None,
+            attitude_target=self.stack.attitude_target(),
+            alpha_deg=self.stack.alpha_deg(x),
         )
 
     def _log(self, time_usec: int, x, u, g) -> None:
-        if self._controller_log is not None and getattr(self.stack, "_flying", False):
-            self._controller_log.log(time_usec * 1e-6, self.stack.controller.last, x, self.dt)
+        for observer in self._observers:
+            observer(time_usec, x, u, g, self.stack, self.dt)
         if self.config.record_path is None:
             return
         r = self._record
@@ -398,123 +317,10 @@ class AutopilotRuntime:
                 reached=np.array(self.reached, dtype=int),
                 reached_usec=np.array(self.reached_usec, dtype=np.int64),
             )
-        if self._controller_log is not None:
-            self._controller_log.flush()
-            self._controller_rec.flush()
+        for observer in self._observers:
+            if hasattr(observer, "close"):
+                observer.close()
         self.sim.close()
         self.endpoint.close()
         if self._tlog is not None:
             self._tlog.close()
-
-
-# --- uautopilot run --------------------------------------------------------------------------
-
-
-def _home(text: str) -> HomePosition:
-    try:
-        lat, lon, alt = (float(v) for v in text.split(","))
-        return HomePosition(lat, lon, alt)
-    except (ValueError, UAutopilotError) as exc:
-        raise argparse.ArgumentTypeError(f"{text!r}: give LAT,LON,ALT_AMSL_M ({exc})") from None
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="uautopilot run",
-        description="The offboard autopilot: connects to the simulator (`uautopilot sim`) "
-        "and serves ground stations over MAVLink (UDP to 127.0.0.1:14550 and :14540, "
-        "answering whoever talks to it).",
-    )
-    p.add_argument("--sim", default="tcp:127.0.0.1:4560", help="simulator link URL")
-    p.add_argument(
-        "--gcs",
-        action="append",
-        default=None,
-        metavar="URL",
-        help="ground-station link (repeatable; default udpout:127.0.0.1:14550 "
-        "and udpout:127.0.0.1:14540)",
-    )
-    p.add_argument(
-        "--home",
-        type=_home,
-        default=DEFAULT_HOME,
-        help="home LAT,LON,ALT_AMSL_M (must be the simulator's)",
-    )
-    p.add_argument(
-        "--vehicle",
-        choices=VEHICLES,
-        default="quadrotor",
-        help="the vehicle the simulator flies (`uautopilot sim --vehicle`): quadrotor or f16",
-    )
-    p.add_argument(
-        "--rate-hz", type=float, default=None, help="control rate (quadrotor 250 Hz, F-16 100 Hz)"
-    )
-    p.add_argument(
-        "--timeout",
-        type=float,
-        default=2.0,
-        help="seconds without a simulator state before giving up (2)",
-    )
-    p.add_argument("--tlog", default=None, metavar="FILE.tlog", help="MAVLink telemetry log")
-    p.add_argument(
-        "--record",
-        default=None,
-        metavar="FILE.npz",
-        help="write the per-step record (state, command, setpoint) at the end",
-    )
-    p.add_argument(
-        "--rrd",
-        default=None,
-        metavar="FILE.rrd",
-        help="record the U-state-space controller's internals each step for rerun (quadrotor)",
-    )
-    p.add_argument("--duration", type=float, default=None, help="stop after this sim time (s)")
-    return p
-
-
-class _Stopped(Exception):
-    """SIGTERM: the process was asked to stop (by `uautopilot sitl` at the end of a flight)."""
-
-
-def _stop(signum, frame) -> None:
-    raise _Stopped
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``uautopilot run``: 0 at --duration, 1 when the simulator stops or closes, 2 bad input."""
-    args = build_parser().parse_args(argv)
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _stop)  # stop cleanly (and write --record)
-    try:
-        config = RuntimeConfig(
-            sim_url=args.sim,
-            gcs_urls=tuple(args.gcs) if args.gcs else DEFAULT_GCS_URLS,
-            home=args.home,
-            control_hz=args.rate_hz
-            if args.rate_hz is not None
-            else (100.0 if args.vehicle == "f16" else 250.0),
-            vehicle=args.vehicle,
-            sim_timeout_s=args.timeout,
-            tlog_path=args.tlog,
-            record_path=args.record,
-            rrd_path=args.rrd,
-            duration_s=args.duration,
-        )
-        runtime = AutopilotRuntime(config)
-    except (UAutopilotError, LinkError, OSError) as exc:
-        print(f"uautopilot run: {exc}", file=sys.stderr)
-        return 2
-    status = 0
-    try:
-        print(f"autopilot: connecting to the simulator at {args.sim}", flush=True)
-        runtime.run()
-    except SimulatorLinkError as exc:
-        print(f"uautopilot run: {exc}", file=sys.stderr)
-        status = 1
-    except _Stopped:
-        status = 0
-    except KeyboardInterrupt:
-        status = 130
-    finally:
-        runtime.close()
-    return status

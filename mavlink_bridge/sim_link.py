@@ -307,8 +307,12 @@ class SimulatorLink:
         return SimulatorStep(time_usec=t, state=state, frames=frames, named=named)
 
     def send_actuators(self, u_v2, time_usec: int, armed: bool) -> None:
-        """Send HIL_ACTUATOR_CONTROLS (lockstep) answering the state stamped ``time_usec``."""
-        msg = hil_codec.encode_actuators(u_v2, time_usec, armed)
+        """Send the quadrotor's HIL_ACTUATOR_CONTROLS (lockstep) answering the state stamped
+        ``time_usec`` (``send`` of ``hil_codec.encode_actuators``)."""
+        self.send(hil_codec.encode_actuators(u_v2, time_usec, armed))
+
+    def send(self, msg) -> None:
+        """Send one message to the simulator (a vehicle codec's actuator message)."""
         try:
             self.link.send(msg)
         except LinkClosed as exc:

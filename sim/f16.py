@@ -89,8 +89,8 @@ FT = 0.3048  # m per ft
 LB = 0.45359237  # kg per lb (mass; JSBSim's weight in lbf has the same number)
 LBF = 4.4482216152605  # N per lbf
 KT = 1852.0 / 3600.0  # m/s per knot
-DEFAULT_FUEL_KG = 4000.0 * LB  # 15 min at MIL near sea level and 29 % left (the docstring)
-JSBSIM_FUEL_KG = 3000.0 * LB  # f16.xml's own (1500 lb in each internal tank): F16_NOTES' trims
+DEFAULT_FUEL_KG = S.DEFAULT_FUEL_KG  # 4,000 lb: 15 min at MIL near sea level, 29 % left
+JSBSIM_FUEL_KG = 3000.0 * LB  # f16.xml's own (1500 lb in each tank): docs/f16.md §3's trims
 INTERNAL_TANK_CAPACITY_KG = 2 * 3486.0 * LB  # tanks 0 and 1 of f16.xml
 DEFAULT_PHYSICS_HZ = 100.0
 SETTLE_STEPS = 2  # physics steps with the trim commands before time 0 (see the docstring)
@@ -497,3 +497,26 @@ def linearise(
 ) -> F16LinearModel:
     """JSBSim's linearisation of the f16 trimmed at ``initial`` (a fresh JSBSim instance)."""
     return F16Sim(initial, physics_hz=physics_hz).linearise()
+
+
+def linearise_trim(
+    *,
+    home: HomePosition,
+    height_m: float,
+    airspeed_m_s: float,
+    heading_rad: float,
+    fuel_kg: float,
+    terrain_amsl_m: float | None,
+    physics_hz: float,
+) -> F16LinearModel:
+    """``linearise`` of level flight at this height, airspeed and heading over ``home``: the
+    design model the F-16's flight stack is given (``uautopilot.vehicles.f16.stack``)."""
+    initial = F16InitialCondition(
+        home,
+        height_m=height_m,
+        airspeed_m_s=airspeed_m_s,
+        heading_rad=heading_rad,
+        fuel_kg=fuel_kg,
+        terrain_amsl_m=terrain_amsl_m,
+    )
+    return linearise(initial, physics_hz=physics_hz)

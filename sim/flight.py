@@ -19,11 +19,10 @@ from uautopilot.errors import InvalidInputError
 from uautopilot.mission.metrics import FlightSummary, summarise
 from uautopilot.mission.model import Mission, to_local
 from uautopilot.vehicles.events import ItemReached, MissionComplete
-from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
 from uautopilot.vehicles.quadrotor.dynamics import POS
-from uautopilot.vehicles.quadrotor.guidance import Guidance
 from uautopilot.vehicles.quadrotor.navigator import NavigatorParams, NavPhase
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
+from uautopilot.vehicles.quadrotor.stack import QuadrotorStack
 
 
 @dataclass(frozen=True)
@@ -110,20 +109,6 @@ def _nominal_duration(mission: Mission, nav: NavigatorParams) -> float:
     return path / nav.cruise_speed_m_s + total_hold + 60.0
 
 
-def _saturated(controller, u: np.ndarray, armed: bool) -> bool:
-    """Did the controller's allocation change its command this step?
-
-    The cascade says so without building its step record; another controller through its
-    ``last.allocation`` if it has one; otherwise: a motor at a limit of the box while armed.
-    """
-    if isinstance(controller, QuadrotorCascade) and controller.last_saturated is not None:
-        return controller.last_saturated
-    alloc = getattr(getattr(controller, "last", None), "allocation", None)
-    if alloc is not None:
-        return bool(np.any(alloc.saturated))
-    return bool(np.any((u <= 0.0) | (u >= 100.0)) and armed)
-
-
 def fly_mission(
     mission: Mission, config: FlightConfig | None = None, controller=None, observer=None
 ) -> FlightResult:
@@ -131,18 +116,25 @@ def fly_mission(
     cascade built from ``config.controller_params`` (any ``step(state, setpoint, dt) -> u``).
 
     The loop is the MAVLink runtime's (``mavlink_bridge.runtime``) with direct calls: the same
-    guidance, the state as the simulator link reports it (``hil_codec.measure``: float32) and
-    the command as the simulator applies it (``hil_codec.measure_actuators``), so an
-    in-process flight and a SITL flight over MAVLink are the same simulation.
+    flight stack (``QuadrotorStack``: guidance, controller, motor gate), the state as the
+    simulator link reports it (``hil_codec.measure``: float32) and the command as the
+    simulator applies it (``hil_codec.measure_actuators``), so an in-process flight and a SITL
+    flight over MAVLink are the same simulation.
     ``observer(t, state, u, guidance_output, controller, dt)``, if given, is called each step
     after the controller (``mavlink_bridge.flight_recording`` records a flight with it).
     """
     cfg = config if config is not None else FlightConfig()
     dt = cfg.dt
-    if controller is None:
-        controller = QuadrotorCascade(cfg.controller_params, CascadeGains(dt=dt))
+    stack = QuadrotorStack(
+        mission.home,
+        dt,
+        params=cfg.controller_params,
+        navigator=cfg.navigator,
+        controller=controller,
+    )
+    controller = stack.controller
+    guidance = stack.guidance
     plant = QuadrotorSim(cfg.plant_params, substeps=cfg.substeps, ground_z_m=0.0, wind=cfg.wind)
-    guidance = Guidance(mission.home, cfg.navigator)
     guidance.set_mission(mission)
     timeout = (
         cfg.timeout_s
@@ -159,7 +151,6 @@ def fly_mission(
     item_index = np.zeros(n_steps, dtype=int)
     events: list[tuple[float, str]] = []
     reached: list[int] = []
-    zeros = np.zeros(4)
 
     x = np.zeros(12)
     takeoff_t = math.nan
@@ -167,7 +158,7 @@ def fly_mission(
     reason = "timeout"
     k = -1
     for k in range(n_steps):
-        # --- the main loop: state -> guidance -> controller -> safety gate -> plant ----------
+        # --- the main loop: state -> flight stack (guidance, controller, gate) -> plant ------
         t = k * dt
         y = hil_codec.measure(x)  # the state as the vehicle link reports it
         if k == 1:  # the ground station arms and starts the mission (after a first state)
@@ -176,19 +167,18 @@ def fly_mission(
                     raise InvalidInputError(f"the mission cannot start: {why}")
             guidance.set_armed(True)
             events.append((t, "armed"))
-        g = guidance.step(y, dt)
-        flying = g.armed and g.setpoint is not None
+        u, g = stack.step(y, dt)
+        flying = stack.flying
         if flying and math.isnan(takeoff_t):
             takeoff_t = t
-        u = controller.step(y, g.setpoint, dt) if flying else zeros
-        u = hil_codec.measure_actuators(u if np.isfinite(u).all() else zeros)
+        u = hil_codec.measure_actuators(u)
         if observer is not None:
             observer(t, y, u, g, controller, dt)
         x = plant.step(x, u, dt)
         # --- record --------------------------------------------------------------------------
         states[k], commands[k] = x, u
         setpoints[k] = g.setpoint.position_ned if g.setpoint is not None else y[POS]
-        saturated[k] = flying and _saturated(controller, u, True)
+        saturated[k] = stack.saturated(u)
         cruising[k] = g.phase == NavPhase.CRUISE
         item_index[k] = -1 if g.mission_seq is None else g.mission_seq
         for ev in g.events:

@@ -48,8 +48,10 @@ from mavlink_bridge.link import Link, LinkClosed, LinkError, mavlink
 from sim.f16 import F16InitialCondition, F16Sim
 from sim.quadrotor import QuadrotorSim
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission.model import HomePosition
+from uautopilot.mission.model import DEFAULT_HOME, HomePosition, parse_home
+from uautopilot.validate import argparse_type
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
+from uautopilot.vehicles.registry import DEFAULT, NAMES, VEHICLES, vehicle
 
 SIMULATOR_SYSTEM_ID = 1
 SIMULATOR_COMPONENT_ID = mavlink.MAV_COMP_ID_IMU  # 200
@@ -58,8 +60,6 @@ DEFAULT_PORT = 4560
 DEFAULT_DT_S = 0.004  # 250 Hz control
 DEFAULT_SUBSTEPS = 4  # 1 kHz physics
 DEFAULT_TIMEOUT_S = 2.0
-#: PX4 SITL's default home (Zurich), used when no home is given
-DEFAULT_HOME = HomePosition(47.397742, 8.545594, 488.0)
 
 _GPS_PERIOD_USEC = round(1e6 / hil_codec.GPS_RATE_HZ)
 
@@ -490,16 +490,6 @@ class SimulatorServer:
 # --- command line (``uautopilot sim``) ---------------------------------------------------------
 
 
-def _home(text: str) -> HomePosition:
-    parts = text.split(",")
-    if len(parts) != 3:
-        raise argparse.ArgumentTypeError("give LAT,LON,ALT_AMSL_M, e.g. 47.397742,8.545594,488")
-    try:
-        return HomePosition(*(float(p) for p in parts))
-    except (ValueError, InvalidInputError) as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from exc
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="uautopilot sim",
@@ -532,19 +522,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--vehicle",
-        choices=("quadrotor", "f16"),
-        default="quadrotor",
-        help="the thesis quadrotor on the ground at home (default) or JSBSim's F-16 trimmed in "
-        "level flight over home",
+        choices=NAMES,
+        default=DEFAULT,
+        help="the vehicle to simulate (the quadrotor starts on the ground at home, the F-16 "
+        "trimmed in level flight over home): "
+        + "; ".join(f"{v.name}: {v.description}" for v in VEHICLES.values()),
     )
     p.add_argument(
-        "--rate-hz", type=float, default=None, help="control rate (quadrotor 250 Hz, F-16 100 Hz)"
+        "--rate-hz",
+        type=float,
+        default=None,
+        help="control rate (the vehicle's: "
+        + ", ".join(f"{v.name} {v.control_hz:g} Hz" for v in VEHICLES.values())
+        + ")",
     )
     p.add_argument(
         "--physics-hz",
         type=float,
         default=None,
-        help="physics rate (quadrotor 1000 Hz, F-16 100 Hz)",
+        help="physics rate (the vehicle's: "
+        + ", ".join(f"{v.name} {v.physics_hz:g} Hz" for v in VEHICLES.values())
+        + ")",
     )
     p.add_argument(
         "--height", type=float, default=3048.0, help="F-16: start height above home, m (3048)"
@@ -557,7 +555,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--home",
-        type=_home,
+        type=argparse_type(parse_home),
         default=DEFAULT_HOME,
         help="home LAT,LON,ALT_AMSL_M (PX4 SITL's Zurich home by default)",
     )
@@ -584,29 +582,29 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _interrupt)  # stop cleanly (and write --record)
-    f16 = args.vehicle == "f16"
-    rate_hz = args.rate_hz if args.rate_hz is not None else (100.0 if f16 else 250.0)
-    physics_hz = args.physics_hz if args.physics_hz is not None else (100.0 if f16 else 1000.0)
+    spec = vehicle(args.vehicle)
+    rate_hz = args.rate_hz if args.rate_hz is not None else spec.control_hz
+    physics_hz = args.physics_hz if args.physics_hz is not None else spec.physics_hz
     try:
         ratio = physics_hz / rate_hz
         if not (math.isfinite(ratio) and ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):
             raise InvalidInputError(
                 f"--physics-hz {physics_hz} must be a whole multiple of --rate-hz {rate_hz}"
             )
-        vehicle: SimVehicle
-        if f16:
+        served: SimVehicle
+        if spec.name == "f16":
             initial = F16InitialCondition(
                 args.home,
                 height_m=args.height,
                 airspeed_m_s=args.airspeed,
                 heading_rad=math.radians(args.heading_deg),
             )
-            vehicle = F16Vehicle(F16Sim(initial, physics_hz=physics_hz))
+            served = F16Vehicle(F16Sim(initial, physics_hz=physics_hz))
         else:
             plant = QuadrotorSim(THESIS_QUADROTOR, substeps=round(ratio), ground_z_m=0.0)
-            vehicle = QuadrotorVehicle(plant, home=args.home)
+            served = QuadrotorVehicle(plant, home=args.home)
         server = SimulatorServer(
-            vehicle,
+            served,
             host=args.host,
             port=args.port,
             dt=1.0 / rate_hz,

@@ -47,3 +47,18 @@ def square_matrix(value, name: str, n: int | None = None) -> np.ndarray:
         want = f"({n}, {n})" if n is not None else "square"
         raise InvalidInputError(f"{name}: shape {arr.shape} given, {want} expected")
     return arr
+
+
+def argparse_type(parse):
+    """``parse`` as an argparse ``type=``: its InvalidInputError becomes the usage error's
+    message (argparse would otherwise print only "invalid value")."""
+    import argparse
+
+    def convert(text: str):
+        try:
+            return parse(text)
+        except InvalidInputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    convert.__name__ = getattr(parse, "__name__", "value")
+    return convert

@@ -12,6 +12,8 @@ import math
 import sys
 from pathlib import Path
 
+from uautopilot.vehicles import registry
+
 
 def _cmd_thesis(args: argparse.Namespace) -> int:
     from uautopilot.thesis.table import collect_rows, format_table
@@ -98,8 +100,10 @@ def _print_f16_summary(s, as_json: bool) -> int:
 
 
 def _cmd_fly(args: argparse.Namespace) -> int:
-    if args.vehicle == "f16":
-        return _cmd_fly_f16(args)
+    return {"quadrotor": _cmd_fly_quadrotor, "f16": _cmd_fly_f16}[args.vehicle](args)
+
+
+def _cmd_fly_quadrotor(args: argparse.Namespace) -> int:
     from sim.flight import FlightConfig, fly_mission
     from sim.quadrotor import WindModel
     from uautopilot.cli.mission_files import load_mission
@@ -189,7 +193,7 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
     except (VehicleError, LinkError) as exc:
         print(f"uautopilot sitl: {exc}", file=sys.stderr)
         return 1
-    if args.vehicle == "f16":
+    if args.vehicle == "f16":  # the F-16's summary has its own fields (airspeed, alpha, fuel)
         return _print_f16_summary(result.summary, args.json)
     _print_summary(result.summary, args.json)
     return 0 if result.summary.completed else 1
@@ -198,7 +202,7 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
 #: Subcommands that are whole programs of their own (their options are theirs).
 _PROGRAMS = {
     "sim": "sim.server",
-    "run": "mavlink_bridge.runtime",
+    "run": "uautopilot.cli.run",
     "dashboard": "uautopilot.cli.dashboard",
 }
 
@@ -225,8 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     fly.add_argument(
         "--vehicle",
-        choices=("quadrotor", "f16"),
-        default="quadrotor",
+        choices=registry.NAMES,
+        default=registry.DEFAULT,
         help="the Python quadrotor (default) or JSBSim's F-16",
     )
     fly.add_argument(
@@ -334,8 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--verbose", action="store_true", help="show the processes' output")
     sitl.add_argument(
         "--vehicle",
-        choices=("quadrotor", "f16"),
-        default="quadrotor",
+        choices=registry.NAMES,
+        default=registry.DEFAULT,
         help="the quadrotor (default) or JSBSim's F-16 (starts trimmed at 10,000 ft over home, "
         "flies the mission and orbits)",
     )

@@ -34,8 +34,10 @@ from pathlib import Path
 import numpy as np
 
 from mavlink_bridge.gcs_client import GroundStation, VehicleError
+from uautopilot.errors import InvalidInputError
 from uautopilot.mission.metrics import FlightSummary, summarise
 from uautopilot.mission.model import MavCmd, Mission, to_local
+from uautopilot.vehicles import registry
 
 
 class Stopped(VehicleError):
@@ -109,7 +111,7 @@ class _Processes:
 
     def __init__(self, sim_args: list[str], ap_args: list[str], log, cpu: int | None = None):
         self.sim = _python_main("sim.server", sim_args, log, cpu)
-        self.autopilot = _python_main("mavlink_bridge.runtime", ap_args, log, cpu)
+        self.autopilot = _python_main("uautopilot.cli.run", ap_args, log, cpu)
 
     def check(self) -> None:
         for name, proc in (("simulator", self.sim), ("autopilot", self.autopilot)):
@@ -147,27 +149,29 @@ def fly_sitl(
     (``vehicle``: "quadrotor" or "f16", see the module docstring). ``one_cpu``: run the two
     processes on one CPU when they run as fast as they can (no ``speed_factor``), see
     ``lockstep_cpu``."""
-    if vehicle not in ("quadrotor", "f16"):
-        raise VehicleError(f"vehicle {vehicle!r}: give 'quadrotor' or 'f16'")
-    f16 = vehicle == "f16"
+    try:
+        spec = registry.vehicle(vehicle)
+    except InvalidInputError as exc:
+        raise VehicleError(str(exc)) from None
+    f16 = spec.name == "f16"  # flown to its orbit and summarised from the true states
     h = mission.home
     home = f"{h.lat_deg!r},{h.lon_deg!r},{h.alt_amsl_m!r}"
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         sim_rec, ap_rec = Path(tmp, "sim.npz"), Path(tmp, "autopilot.npz")
         sim_port, gcs_port = free_port(), free_port(socket.SOCK_DGRAM)
-        sim_args = [
+        sim_args = [  # option=value: a negative latitude or heading is not taken for an option
             "--port",
             str(sim_port),
-            "--home",
-            home,
+            f"--home={home}",
+            f"--vehicle={spec.name}",
             "--record",
             str(sim_rec),
             "--accept-timeout",
             "30",
         ]
         if f16:
-            sim_args += ["--vehicle", "f16", "--height", repr(float(height_m))]
-            sim_args += ["--heading-deg", repr(_first_heading_deg(mission))]
+            sim_args += [f"--height={float(height_m)!r}"]
+            sim_args += [f"--heading-deg={_first_heading_deg(mission)!r}"]
         if speed_factor is not None:
             sim_args += ["--speed-factor", str(speed_factor)]
         ap_args = [
@@ -175,13 +179,11 @@ def fly_sitl(
             f"tcp:127.0.0.1:{sim_port}",
             "--gcs",
             f"udpout:127.0.0.1:{gcs_port}",
-            "--home",
-            home,
+            f"--home={home}",
+            f"--vehicle={spec.name}",
             "--record",
             str(ap_rec),
         ]
-        if f16:
-            ap_args += ["--vehicle", "f16"]
         if tlog_path:
             ap_args += ["--tlog", tlog_path]
         if controller_rrd_path:

@@ -235,6 +235,30 @@ def _check_lat_lon(lat: float, lon: float, seq: int | None) -> None:
         raise MissionError(f"longitude {lon} out of range [-180, 180]", seq=seq, field="y")
 
 
+#: PX4 SITL's default home (Zurich): the simulator's and the autopilot's when none is given.
+DEFAULT_HOME = HomePosition(47.397742, 8.545594, 488.0)
+
+
+def parse_home(text: str) -> HomePosition:
+    """``"LAT,LON,ALT_AMSL_M"`` (degrees, degrees, m) -> HomePosition; InvalidInputError
+    naming what is wrong otherwise."""
+    parts = str(text).split(",")
+    if len(parts) != 3:
+        raise InvalidInputError(
+            f"home {text!r}: give LAT,LON,ALT_AMSL_M, e.g. 47.397742,8.545594,488"
+        )
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise InvalidInputError(
+            f"home {text!r}: LAT,LON,ALT_AMSL_M must be three numbers, e.g. 47.397742,8.545594,488"
+        ) from None
+    try:
+        return HomePosition(*values)
+    except MissionError as exc:
+        raise InvalidInputError(f"home {text!r}: {exc}") from None
+
+
 def _key(value: float):
     # NaN means "not given" in a mission item: two NaNs are the same value here.
     return ("nan",) if math.isnan(value) else value

@@ -1,4 +1,4 @@
-"""The F-16's flight stack (``mavlink_bridge.f16_stack``) without sockets: the commander's
+"""The F-16's flight stack (``uautopilot.vehicles.f16.stack``) without sockets: the commander's
 requests mapped for an airborne aircraft, the trim held until the autopilot is engaged, the
 mission checked for the aircraft at upload; and the runtime built for it (fixed-wing heartbeat,
 the check wired into the mission protocol)."""
@@ -12,11 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavlink_bridge.f16_stack import F16Stack
 from mavlink_bridge.hil import codec as hil_codec
 from mavlink_bridge.link import mavlink
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
-from sim.f16 import F16InitialCondition, F16Sim
+from sim.f16 import F16InitialCondition, F16Sim, linearise_trim
 from uautopilot.cli.mission_files import load_mission
 from uautopilot.cli.sitl import free_port
 from uautopilot.errors import InvalidInputError
@@ -31,6 +30,7 @@ from uautopilot.mission.model import (
 from uautopilot.vehicles.events import CurrentItemChanged, GuidanceMode, MissionState
 from uautopilot.vehicles.f16 import state as S
 from uautopilot.vehicles.f16.navigation import F16NavPhase
+from uautopilot.vehicles.f16.stack import F16Stack
 
 MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 DT = 0.01
@@ -64,7 +64,7 @@ def _far(box) -> Mission:
 
 
 def test_requests_of_an_airborne_aircraft(box, sim):
-    stack = F16Stack(box.home, DT)
+    stack = F16Stack(box.home, DT, linearise=linearise_trim)
     assert stack.can_arm(False) == (False, "no state from the simulator yet")
     with pytest.raises(MissionError, match="no state from the simulator yet"):
         stack.validate(box)
@@ -93,7 +93,7 @@ def test_requests_of_an_airborne_aircraft(box, sim):
 
 
 def test_mission_checked_for_the_aircraft_then_started_rtl_and_hold(box, sim):
-    stack = F16Stack(box.home, DT)
+    stack = F16Stack(box.home, DT, linearise=linearise_trim)
     x = _seen(sim.initial_state(), box.home)
     stack.step(x, DT)
     stack.validate(box)  # reachable
@@ -125,6 +125,7 @@ def test_the_runtime_for_the_f16(box):
             home=box.home,
             control_hz=100.0,
             vehicle="f16",
+            linearise=linearise_trim,
         )
     )
     try:
@@ -133,6 +134,8 @@ def test_the_runtime_for_the_f16(box):
         assert rt.missions.validator == rt.stack.validate
     finally:
         rt.close()
-    with pytest.raises(InvalidInputError, match="vehicle = 'plane'"):
+    with pytest.raises(InvalidInputError, match=r"vehicle = 'plane'.*quadrotor, f16"):
         RuntimeConfig(vehicle="plane")
+    with pytest.raises(InvalidInputError, match=r"JSBSim's linearisation.*linearise="):
+        AutopilotRuntime(RuntimeConfig(vehicle="f16", gcs_urls=(f"udpout:127.0.0.1:{port}",)))
     assert math.isfinite(rt.dt) and rt.dt == DT

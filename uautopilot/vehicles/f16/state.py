@@ -48,6 +48,11 @@ import numpy as np
 
 from uautopilot.validate import finite_array
 
+#: the start fuel of a flight (kg in the internal tanks): 4,000 lb, 15 min at MIL near sea
+#: level with 29 % left (``sim.f16``'s docstring); the simulator starts with it and the
+#: autopilot is designed at it
+DEFAULT_FUEL_KG = 4000.0 * 0.45359237
+
 # --- state indices ----------------------------------------------------------------------------
 N, E, D = 0, 1, 2
 VN, VE, VD = 3, 4, 5

@@ -1,6 +1,6 @@
-"""The F-16's flight stack for the runtime: fixed-wing navigation and the U-state-space
-autopilot behind the commander's ``Vehicle`` requests (``mavlink_bridge.runtime`` runs it in
-its one loop, in place of the quadrotor's guidance and cascade).
+"""The F-16's flight stack: fixed-wing navigation, the U-state-space autopilot and the gate,
+behind the interface of ``uautopilot.vehicles.stack`` (the runtime runs it in its one loop in
+place of the quadrotor's guidance and cascade).
 
 The aircraft is airborne and trimmed from time 0 (``sim.server.F16Vehicle``), so:
 
@@ -17,26 +17,24 @@ The aircraft is airborne and trimmed from time 0 (``sim.server.F16Vehicle``), so
   seen (position, speed, fuel): an unreachable waypoint is a MissionError with the item, the
   reason and the MAV_MISSION_RESULT, which the mission protocol sends back in MISSION_ACK and a
   STATUSTEXT.
+- the gate: a command that is not finite is replaced by the trim; every command is clipped to
+  ``state.COMMAND_MIN`` .. ``COMMAND_MAX``.
 
-The autopilot is designed on JSBSim's linearisation at the trim of the first state the
-simulator sends (its height above home and airspeed), as ``sim.f16_flight`` designs it at the
-start: ``sim.f16.linearise`` is the design tool here, not the plant (the plant is in the
-simulator process). The fuel on board, the throttle position and N2 are the simulator's
-NAMED_VALUE_FLOAT values of the step (``hil_codec``); a simulator that does not send the fuel
-gets ``fuel_kg`` (the default start fuel) for the mission checks.
+The autopilot is designed on a linearisation at the trim of the first state the stack sees
+(its height above home, airspeed and heading): ``linearise`` is given by the caller (the
+application layer passes ``sim.f16.linearise_trim``, JSBSim's own linearisation; this package
+imports no JSBSim), as ``sim.f16_flight`` designs it at the start. The fuel on board is the
+state's (``state.FUEL``); ``fuel_kg`` is the start fuel the design trim is computed with.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from mavlink_bridge.hil import codec as hil_codec
-from mavlink_bridge.link import LinkClosed, LinkError, mavlink
-from mavlink_bridge.sim_link import SimulatorLinkError
-from sim.f16 import DEFAULT_FUEL_KG, F16InitialCondition, linearise
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import HomePosition, Mission, MissionError
 from uautopilot.vehicles.events import (
@@ -49,6 +47,7 @@ from uautopilot.vehicles.events import (
 )
 from uautopilot.vehicles.f16 import state as S
 from uautopilot.vehicles.f16.autopilot import F16Autopilot, F16Gains, F16Limits, F16Setpoint
+from uautopilot.vehicles.f16.model import F16LinearModel
 from uautopilot.vehicles.f16.navigation import (
     F16Navigator,
     F16NavParams,
@@ -84,29 +83,35 @@ class F16GuidanceOutput:
 class F16Stack:
     """The F-16's guidance (the commander's Vehicle), autopilot and gate (module docstring).
 
-    home: the NED origin (the simulator's). dt: control period, s. fuel_kg: fuel on board for
-    the mission checks when the simulator does not send FUEL_KG. terrain_amsl_m: flat terrain
-    altitude (None: home's).
+    home: the NED origin (the simulator's). dt: control period, s. linearise: the design
+    model, ``linearise(home=, height_m=, airspeed_m_s=, heading_rad=, fuel_kg=,
+    terrain_amsl_m=, physics_hz=) -> F16LinearModel`` (module docstring). fuel_kg: the fuel
+    of the design trim. terrain_amsl_m: flat terrain altitude (None: home's).
     """
 
     n_command = S.N_COMMAND
-    mav_type = mavlink.MAV_TYPE_FIXED_WING
 
     def __init__(
         self,
         home: HomePosition,
         dt: float,
         *,
+        linearise: Callable[..., F16LinearModel],
         nav: F16NavParams | None = None,
         limits: F16Limits | None = None,
         gains: F16Gains | None = None,
-        fuel_kg: float = DEFAULT_FUEL_KG,
+        fuel_kg: float = S.DEFAULT_FUEL_KG,
         terrain_amsl_m: float | None = None,
     ) -> None:
         if not isinstance(home, HomePosition):
             raise InvalidInputError(f"home: {type(home).__name__} given, a HomePosition expected")
+        if not callable(linearise):
+            raise InvalidInputError(
+                "linearise: give the F-16's design model, e.g. sim.f16.linearise_trim"
+            )
         self.home = home
         self.dt = float(dt)
+        self._linearise = linearise
         self.nav_params = nav if nav is not None else F16NavParams()
         self.limits = limits if limits is not None else F16Limits()
         self.gains = gains if gains is not None else F16Gains()
@@ -124,33 +129,19 @@ class F16Stack:
         self._started = False
         self._events: list = []
 
-    # --- the state ------------------------------------------------------------------------
-
-    def state_of(self, step) -> np.ndarray:
-        """The (23,) F-16 state from a ``SimulatorStep`` (``hil_codec.f16_state_from``)."""
-        zacc = step.sensor.zacc if step.sensor is not None else None
-        named = step.named_values
-        return hil_codec.f16_state_from(
-            step.state,
-            self.home,
-            fuel_kg=named.get(hil_codec.F16_FUEL_NAME, self.fuel_kg),
-            throttle_pos=named.get(hil_codec.F16_THROTTLE_NAME, 0.0),
-            n2_pct=named.get(hil_codec.F16_N2_NAME, 0.0),
-            zacc_m_s2=zacc,
-            terrain_amsl_m=self.terrain_amsl_m,
-        )
+    # --- the design ------------------------------------------------------------------------
 
     def _design(self, x: np.ndarray) -> None:
         """The autopilot on JSBSim's linearisation at the trim of the first state."""
-        initial = F16InitialCondition(
-            self.home,
+        model = self._linearise(
+            home=self.home,
             height_m=-float(x[S.D]),
             airspeed_m_s=float(x[S.AIRSPEED]),
             heading_rad=float(x[S.PSI]),
             fuel_kg=self.fuel_kg,
             terrain_amsl_m=self.terrain_amsl_m,
+            physics_hz=1.0 / self.dt,
         )
-        model = linearise(initial, physics_hz=1.0 / self.dt)
         self.autopilot = F16Autopilot(model, dt=self.dt, limits=self.limits, gains=self.gains)
         self.trim_command = np.array(model.u_trim, dtype=float)
 
@@ -306,7 +297,15 @@ class F16Stack:
         """Angle of attack for telemetry (NAMED_VALUE_FLOAT "alpha"), degrees."""
         return math.degrees(float(x[S.ALPHA]))
 
-    def snapshot_u(self, u: np.ndarray) -> np.ndarray:
+    def attitude_target(self) -> None:
+        return None  # the autopilot's setpoint is speed, flight path and course, not attitude
+
+    @property
+    def flying(self) -> bool:
+        """The autopilot flew the last step (engaged)."""
+        return self._engaged
+
+    def telemetry_command(self, u: np.ndarray) -> np.ndarray:
         """The four 'motor' values of the telemetry snapshot: the throttle (0..100 %) on each,
         so VFR_HUD's throttle is the F-16's."""
         return np.full(4, 100.0 * float(u[S.THROTTLE]))
@@ -316,20 +315,7 @@ class F16Stack:
         """The autopilot (None before the first state: it is designed at that trim)."""
         return self.autopilot
 
-    def send_actuators(self, sim, u: np.ndarray, time_usec: int, armed: bool) -> None:
-        """HIL_ACTUATOR_CONTROLS of the command (``hil_codec``'s F-16 mapping) on the
-        simulator link (``SimulatorLink.send_actuators`` encodes the quadrotor's motors)."""
-        msg = hil_codec.encode_f16_actuators(u, time_usec, armed)
-        try:
-            sim.link.send(msg)
-        except LinkClosed as exc:
-            raise SimulatorLinkError(f"{sim.name} closed the connection", "closed") from exc
-        except LinkError as exc:
-            raise SimulatorLinkError(
-                f"{sim.name} stopped reading for {sim.timeout_s} s; is it stalled?", "timeout"
-            ) from exc
-
-    def apply_params(self, values) -> list:
+    def apply_params(self, values: Mapping[str, float]) -> list[str]:
         """The parameter table is the quadrotor's: nothing in it applies to the F-16."""
         return []
 

@@ -1,0 +1,169 @@
+"""``uautopilot run``: the offboard autopilot runtime (``mavlink_bridge.runtime``) as a program.
+
+The application layer: it picks the vehicle from the registry, gives a vehicle that needs one
+its design model (the F-16: JSBSim's linearisation, ``sim.f16.linearise_trim``; imported only
+for the F-16, so the quadrotor autopilot starts without JSBSim installed) and, with ``--rrd``,
+adds the controller-internals recorder (``mavlink_bridge.dashboard``) as an observer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+
+from mavlink_bridge.gcs.endpoint import DEFAULT_GCS_URLS
+from mavlink_bridge.link import LinkError
+from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
+from mavlink_bridge.sim_link import SimulatorLinkError
+from uautopilot.errors import UAutopilotError
+from uautopilot.mission.model import DEFAULT_HOME, parse_home
+from uautopilot.validate import argparse_type
+from uautopilot.vehicles.registry import DEFAULT, NAMES, VEHICLES, vehicle
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="uautopilot run",
+        description="The offboard autopilot: connects to the simulator (`uautopilot sim`) "
+        "and serves ground stations over MAVLink (UDP to 127.0.0.1:14550 and :14540, "
+        "answering whoever talks to it).",
+    )
+    p.add_argument("--sim", default="tcp:127.0.0.1:4560", help="simulator link URL")
+    p.add_argument(
+        "--gcs",
+        action="append",
+        default=None,
+        metavar="URL",
+        help="ground-station link (repeatable; default udpout:127.0.0.1:14550 "
+        "and udpout:127.0.0.1:14540)",
+    )
+    p.add_argument(
+        "--home",
+        type=argparse_type(parse_home),
+        default=DEFAULT_HOME,
+        help="home LAT,LON,ALT_AMSL_M (must be the simulator's; a negative latitude as "
+        "--home=-33.86,151.21,20)",
+    )
+    p.add_argument(
+        "--vehicle",
+        choices=NAMES,
+        default=DEFAULT,
+        help="the vehicle the simulator flies (`uautopilot sim --vehicle`): "
+        + "; ".join(f"{v.name}: {v.description}" for v in VEHICLES.values()),
+    )
+    p.add_argument(
+        "--rate-hz",
+        type=float,
+        default=None,
+        help="control rate (the vehicle's: "
+        + ", ".join(f"{v.name} {v.control_hz:g} Hz" for v in VEHICLES.values())
+        + ")",
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=2.0,
+        help="seconds without a simulator state before giving up (2)",
+    )
+    p.add_argument("--tlog", default=None, metavar="FILE.tlog", help="MAVLink telemetry log")
+    p.add_argument(
+        "--record",
+        default=None,
+        metavar="FILE.npz",
+        help="write the per-step record (state, command, setpoint) at the end",
+    )
+    p.add_argument(
+        "--rrd",
+        default=None,
+        metavar="FILE.rrd",
+        help="record the U-state-space controller's internals each step for rerun (quadrotor)",
+    )
+    p.add_argument("--duration", type=float, default=None, help="stop after this sim time (s)")
+    return p
+
+
+class ControllerRecorder:
+    """A runtime observer: the quadrotor cascade's internals each step it flies, in rerun
+    (``mavlink_bridge.dashboard.ControllerLog``), saved to ``path``."""
+
+    def __init__(self, path: str) -> None:
+        from mavlink_bridge.dashboard import ControllerLog, blueprint, new_recording
+
+        self._rec = new_recording("uautopilot_controller")
+        self._rec.save(path)
+        self._rec.send_blueprint(blueprint(controller=True), make_active=True)
+        self._log = ControllerLog(self._rec)
+
+    def __call__(self, time_usec, x, u, out, stack, dt) -> None:
+        if stack.flying:
+            self._log.log(time_usec * 1e-6, stack.controller.last, x, dt)
+
+    def close(self) -> None:
+        self._log.flush()
+        self._rec.flush()
+
+
+def runtime_config(args: argparse.Namespace) -> RuntimeConfig:
+    """The runtime's configuration from ``uautopilot run``'s arguments."""
+    spec = vehicle(args.vehicle)
+    linearise = None
+    if spec.needs_design_model:
+        from sim.f16 import linearise_trim  # JSBSim: only for the vehicle that needs it
+
+        linearise = linearise_trim
+    observers = ()
+    if args.rrd is not None and spec.name == "quadrotor":
+        observers = (ControllerRecorder(args.rrd),)
+    return RuntimeConfig(
+        sim_url=args.sim,
+        gcs_urls=tuple(args.gcs) if args.gcs else DEFAULT_GCS_URLS,
+        home=args.home,
+        control_hz=args.rate_hz,
+        vehicle=spec.name,
+        linearise=linearise,
+        sim_timeout_s=args.timeout,
+        tlog_path=args.tlog,
+        record_path=args.record,
+        observers=observers,
+        duration_s=args.duration,
+    )
+
+
+class _Stopped(Exception):
+    """SIGTERM: the process was asked to stop (by `uautopilot sitl` at the end of a flight)."""
+
+
+def _stop(signum, frame) -> None:
+    raise _Stopped
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``uautopilot run``: 0 at --duration, 1 when the simulator stops or closes, 2 bad input."""
+    args = build_parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _stop)  # stop cleanly (and write --record)
+    try:
+        runtime = AutopilotRuntime(runtime_config(args))
+    except (UAutopilotError, LinkError, OSError) as exc:
+        print(f"uautopilot run: {exc}", file=sys.stderr)
+        return 2
+    status = 0
+    try:
+        print(f"autopilot: connecting to the simulator at {args.sim}", flush=True)
+        runtime.run()
+    except SimulatorLinkError as exc:
+        print(f"uautopilot run: {exc}", file=sys.stderr)
+        status = 1
+    except _Stopped:
+        status = 0
+    except KeyboardInterrupt:
+        status = 130
+    finally:
+        runtime.close()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
