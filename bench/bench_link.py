@@ -26,7 +26,8 @@ import subprocess
 import sys
 import time
 
-from mavlink_bridge.link import FrameParser, Link, mavlink
+from mavlink_bridge.framing import FrameParser, mavlink
+from mavlink_bridge.link import Link
 
 
 def state_messages(step: int, count: int) -> list[mavlink.MAVLink_message]:

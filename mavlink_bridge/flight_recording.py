@@ -11,9 +11,9 @@ MAVLink stream does not carry.
 from __future__ import annotations
 
 from mavlink_bridge.dashboard import ControllerLog, Dashboard, DashboardOptions, new_recording
+from mavlink_bridge.framing import decode_frame, mavlink
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot
-from mavlink_bridge.link import decode_frame, mavlink
 from uautopilot.mission.model import Mission
 from uautopilot.vehicles.events import ItemReached
 from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade

@@ -14,9 +14,10 @@ import math
 import time
 from dataclasses import dataclass, field
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.mission_protocol import WireItem
 from mavlink_bridge.gcs.modes import FlightMode
-from mavlink_bridge.link import Link, LossModel, mavlink
+from mavlink_bridge.link import Link, LossModel
 from uautopilot.mission.model import Mission
 
 GCS_SYSTEM_ID = 255

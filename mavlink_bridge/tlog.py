@@ -20,7 +20,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from mavlink_bridge.link import BAD_CRC, GOOD, NEED_MORE, UNKNOWN_ID, FrameParser, mavlink
+from mavlink_bridge.framing import BAD_CRC, GOOD, NEED_MORE, UNKNOWN_ID, FrameParser, mavlink
 from uautopilot.errors import InvalidInputError
 
 __all__ = ["TlogDamage", "TlogReader", "TlogRecord", "TlogWriter"]

@@ -66,6 +66,7 @@ import math
 from dataclasses import dataclass
 from typing import Protocol
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.failsafe import FailsafeAction
 from mavlink_bridge.gcs.modes import (
     SETTABLE_MODES,
@@ -75,7 +76,6 @@ from mavlink_bridge.gcs.modes import (
     px4_mode_name,
 )
 from mavlink_bridge.gcs.telemetry import Telemetry, statustext
-from mavlink_bridge.link import mavlink
 
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: force arming / disarming
 REPEAT_WINDOW_S = 2.0

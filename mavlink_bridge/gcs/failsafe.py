@@ -19,8 +19,8 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.telemetry import statustext
-from mavlink_bridge.link import mavlink
 from uautopilot.errors import InvalidInputError
 
 COM_DL_LOSS_T_S = 10.0  # PX4's default data-link loss timeout

@@ -60,8 +60,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.telemetry import statustext
-from mavlink_bridge.link import mavlink
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import (
     GLOBAL_FRAMES,

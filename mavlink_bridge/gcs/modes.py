@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from enum import Enum, IntEnum
 
-from mavlink_bridge.link import mavlink
+from mavlink_bridge.framing import mavlink
 from uautopilot.errors import InvalidInputError
 
 SYSTEM_ID = 1

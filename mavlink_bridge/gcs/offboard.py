@@ -48,8 +48,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.telemetry import statustext
-from mavlink_bridge.link import mavlink
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import HomePosition, geodetic_to_ned
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed

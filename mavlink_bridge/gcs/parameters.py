@@ -42,8 +42,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from enum import IntEnum
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.mission_protocol import addressed_to, sender_of, statustext
-from mavlink_bridge.link import mavlink
 from uautopilot.errors import DesignError, InvalidInputError
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
 from uautopilot.vehicles.quadrotor.navigator import NavigatorParams

@@ -45,12 +45,12 @@ from enum import IntEnum
 
 import numpy as np
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs import modes
 from mavlink_bridge.gcs.modes import FlightMode
-from mavlink_bridge.hil.codec import local_to_geodetic
-from mavlink_bridge.link import mavlink
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission.model import HomePosition, ned_to_geodetic
+from uautopilot.geodesy import local_to_geodetic
+from uautopilot.mission.model import HomePosition
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
@@ -203,17 +203,14 @@ class VehicleSnapshot:
 
     def geodetic(self) -> tuple[float, float, float]:
         """(lat_deg, lon_deg, alt_amsl_m) of the vehicle: the inverse of
-        ``uautopilot.mission.model.geodetic_to_ned``, computed once per snapshot.
+        ``uautopilot.geodesy.geodetic_to_ned``, computed once per snapshot.
 
-        ``hil_codec.local_to_geodetic`` (Newton steps, to 0.1 mm: ~15x cheaper than
-        ``mission.ned_to_geodetic``, which stays the fallback far from home)."""
+        ``geodesy.local_to_geodetic`` (Newton steps, to 0.1 mm: ~15x cheaper than
+        ``geodesy.ned_to_geodetic``, which it falls back to far from home)."""
         cached = self.__dict__.get("_geodetic")
         if cached is None:
             n, e, d = (float(v) for v in self.state[0:3])
-            try:
-                cached = local_to_geodetic(n, e, d, self.home)
-            except InvalidInputError:  # too far from home for the Newton steps
-                cached = ned_to_geodetic(n, e, d, self.home)
+            cached = local_to_geodetic(n, e, d, self.home)
             object.__setattr__(self, "_geodetic", cached)
         return cached
 

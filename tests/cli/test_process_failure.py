@@ -17,8 +17,8 @@ import time
 
 import pytest
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs_client import GroundStation
-from mavlink_bridge.link import mavlink
 from sim import server as sim_server
 from tests.support.sitl_processes import Processes, free_udp_port, wait_exit
 from uautopilot.cli.sitl import free_port

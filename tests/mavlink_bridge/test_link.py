@@ -17,19 +17,21 @@ import time
 
 import pytest
 
-from mavlink_bridge.link import (
+from mavlink_bridge.framing import (
     GOOD,
     MAX_FRAME_LEN,
+    FrameParser,
+    decode_frame,
+    mavlink,
+    pack_plan,
+)
+from mavlink_bridge.link import (
     MAX_UDP_PEERS,
     UDP_DATAGRAM_BYTES,
-    FrameParser,
     Link,
     LinkClosed,
     LinkError,
     LossModel,
-    _pack_plan,
-    decode_frame,
-    mavlink,
 )
 from uautopilot.errors import InvalidInputError
 
@@ -332,15 +334,15 @@ def test_link_pack_equals_pymavlink_pack_for_every_message_of_the_dialect():
                 link.close()
             want = packed(msg, seq, sysid, compid)
             assert got == want, cls.msgname
-            plan = _pack_plan(cls)
+            plan = pack_plan(cls)
             if plan is not None:  # its own bytes, not a fallback to pymavlink's pack
                 assert plan.frame(msg, seq, sysid, compid) == want, cls.msgname
-        fast += _pack_plan(cls) is not None
+        fast += pack_plan(cls) is not None
     assert fast > 150  # all but the ~30 types with char fields take the link's packer
     for name in ("ODOMETRY", "HIL_SENSOR", "HIL_GPS", "HIL_STATE_QUATERNION"):
-        assert _pack_plan(getattr(mavlink, f"MAVLink_{name.lower()}_message")) is not None
-    assert _pack_plan(mavlink.MAVLink_hil_actuator_controls_message) is not None
-    assert _pack_plan(mavlink.MAVLink_statustext_message) is None  # char field: pymavlink's
+        assert pack_plan(getattr(mavlink, f"MAVLink_{name.lower()}_message")) is not None
+    assert pack_plan(mavlink.MAVLink_hil_actuator_controls_message) is not None
+    assert pack_plan(mavlink.MAVLink_statustext_message) is None  # char field: pymavlink's
 
 
 def test_link_pack_of_bad_fields_fails_as_pymavlink_pack_does():

@@ -19,8 +19,9 @@ import time
 
 import pytest
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs_client import GroundStation, _item_int
-from mavlink_bridge.link import LossModel, mavlink
+from mavlink_bridge.link import LossModel
 from tests.support.sitl_processes import REPO, InProcessAutopilot, free_udp_port
 from uautopilot.cli.mission_files import load_mission
 from uautopilot.mission.formats import parse_wpl

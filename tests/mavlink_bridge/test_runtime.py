@@ -13,8 +13,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from mavlink_bridge.framing import decode_frame, mavlink
 from mavlink_bridge.gcs.modes import FlightMode
-from mavlink_bridge.link import decode_frame, mavlink
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
 from tests.support.common import HOME
 from uautopilot.cli.sitl import free_port

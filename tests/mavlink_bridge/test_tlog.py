@@ -8,7 +8,8 @@ import time
 
 import pytest
 
-from mavlink_bridge.link import Link, mavlink
+from mavlink_bridge.framing import mavlink
+from mavlink_bridge.link import Link
 from mavlink_bridge.tlog import TlogReader, TlogWriter
 from uautopilot.errors import InvalidInputError
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mavlink_bridge.link import decode_frame, mavlink
+from mavlink_bridge.framing import decode_frame, mavlink
 
 #: the sender ids the tests use: QGroundControl / MAVProxy, MAVSDK, the vehicle
 GCS = (255, 190)

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.commander import FORCE_MAGIC, Commander
 from mavlink_bridge.gcs.failsafe import FailsafeAction
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.offboard import OffboardReceiver
 from mavlink_bridge.gcs.telemetry import LandedState, Telemetry, VehicleSnapshot
-from mavlink_bridge.link import mavlink
 from tests.support.common import HOME
 from tests.support.wire import GCS, wire
 

@@ -45,10 +45,10 @@ from collections import Counter
 
 import pytest
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.parameters import ParamType, encode_param_value
 from mavlink_bridge.gcs_client import GroundStation, _item_int
-from mavlink_bridge.link import mavlink
 from tests.support.sitl_processes import REPO, InProcessAutopilot, free_udp_port
 from uautopilot.cli.mission_files import load_mission
 

@@ -2,8 +2,8 @@
 
 import pytest
 
+from mavlink_bridge.framing import decode_frame, mavlink
 from mavlink_bridge.gcs.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
-from mavlink_bridge.link import decode_frame, mavlink
 from uautopilot.errors import InvalidInputError
 
 PEER = ("127.0.0.1", 14550)

@@ -11,8 +11,8 @@ import struct
 
 import pytest
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.mission_protocol import INT32_MAX, MissionProtocol, WireItem, statustext
-from mavlink_bridge.link import mavlink
 from tests.support.common import HOME
 from tests.support.wire import MAVSDK, VEHICLE, wire
 from uautopilot.mission.formats import parse_wpl

@@ -2,9 +2,9 @@
 
 import pytest
 
+from mavlink_bridge.framing import decode_frame, mavlink
 from mavlink_bridge.gcs import modes
 from mavlink_bridge.gcs.modes import FlightMode
-from mavlink_bridge.link import decode_frame, mavlink
 from uautopilot.errors import InvalidInputError
 
 # custom_mode = (main << 16) | (sub << 24), worked out by hand for every mode in docs/mavlink.md §3

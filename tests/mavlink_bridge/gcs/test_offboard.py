@@ -7,8 +7,8 @@ import numpy as np
 import pymap3d
 import pytest
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.offboard import OffboardReceiver
-from mavlink_bridge.link import mavlink
 from tests.support.common import HOME
 from tests.support.wire import MAVSDK, wire
 from uautopilot.errors import InvalidInputError

@@ -6,6 +6,7 @@ import struct
 
 import pytest
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.parameters import (
     DataLinkLossAction,
     ParameterTable,
@@ -19,7 +20,6 @@ from mavlink_bridge.gcs.parameters import (
     to_cascade_gains,
     to_navigator_params,
 )
-from mavlink_bridge.link import mavlink
 from tests.support.wire import GCS, VEHICLE, wire
 from uautopilot.errors import InvalidInputError
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains

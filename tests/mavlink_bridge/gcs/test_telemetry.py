@@ -8,6 +8,7 @@ import pymap3d
 import pytest
 from scipy.spatial.transform import Rotation
 
+from mavlink_bridge.framing import decode_frame, mavlink
 from mavlink_bridge.gcs import telemetry as tm
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.telemetry import (
@@ -17,7 +18,6 @@ from mavlink_bridge.gcs.telemetry import (
     Telemetry,
     VehicleSnapshot,
 )
-from mavlink_bridge.link import decode_frame, mavlink
 from tests.support.common import HOME
 from uautopilot.errors import InvalidInputError
 
