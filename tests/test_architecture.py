@@ -1,22 +1,38 @@
-"""The control core is pure: no MAVLink, simulator, dashboard, socket, file or clock code.
+"""The dependency rules of the house, read from the source (imports inside functions too).
 
-``uautopilot.cli.main`` (and ``__main__``) is the package's one edge: it may print, and imports I/O
-code lazily inside its subcommands only.
+- The control core (``uautopilot`` except its console-script layer ``uautopilot.cli``) is
+  pure: it imports nothing of ``sim``, ``mavlink_bridge``, pymavlink, JSBSim, rerun or any
+  I/O module, and calls no ``open`` / ``print`` / ``input``.
+- ``mavlink_bridge`` never imports ``sim`` (the simulator may use the bridge's wire code, not
+  the other way round); only ``uautopilot.cli`` starts both.
+- No two modules import each other, directly or round a longer loop.
+- The quadrotor autopilot (``uautopilot run``) imports and flies with JSBSim unavailable.
 """
 
+from __future__ import annotations
+
 import ast
-import pathlib
 import subprocess
 import sys
+import time
+from pathlib import Path
 
-import uautopilot
+import pytest
 
-PACKAGE_DIR = pathlib.Path(uautopilot.__file__).parent
-EDGE_MODULES = {"__main__.py"}  # and the console-script layer, the package uautopilot.cli
-FORBIDDEN_IMPORTS = {
+from mavlink_bridge.gcs_client import GroundStation
+from tests.support.common import MISSIONS, REPO
+from tests.support.sitl_processes import Processes, free_udp_port
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.cli.sitl import free_port
+
+PACKAGES = ("uautopilot", "sim", "mavlink_bridge")
+CORE_FORBIDDEN = {
+    "sim",
+    "mavlink_bridge",
     "pymavlink",
     "jsbsim",
     "rerun",
+    "mavsdk",
     "socket",
     "asyncio",
     "selectors",
@@ -27,43 +43,154 @@ FORBIDDEN_IMPORTS = {
     "threading",
     "time",
     "datetime",
-    "mavsdk",
 }
-FORBIDDEN_CALLS = {"open", "print", "input"}
+CORE_FORBIDDEN_CALLS = {"open", "print", "input"}
 
 
-def _core_sources():
-    return [
-        p
-        for p in sorted(PACKAGE_DIR.rglob("*.py"))
-        if p.name not in EDGE_MODULES and p.relative_to(PACKAGE_DIR).parts[0] != "cli"
-    ]
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(REPO).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def test_core_sources_import_no_io_modules():
+def _sources() -> dict[str, Path]:
+    return {
+        _module_name(p): p for package in PACKAGES for p in sorted((REPO / package).rglob("*.py"))
+    }
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    """(line, module) for every import in the file, at any depth; ``from a import b`` gives
+    both ``a`` and ``a.b`` (b may be a module)."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.append((node.lineno, node.module))
+            found += [(node.lineno, f"{node.module}.{a.name}") for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            raise AssertionError(f"{path}:{node.lineno}: relative import; use the full path")
+    return found
+
+
+def _is_core(name: str) -> bool:
+    return (
+        name.split(".")[0] == "uautopilot"
+        and not (name == "uautopilot.cli" or name.startswith("uautopilot.cli."))
+        and name != "uautopilot.__main__"
+    )
+
+
+def test_the_rules_see_every_package_and_their_imports():
+    sources = _sources()
+    assert {n.split(".")[0] for n in sources} == set(PACKAGES)
+    assert sum(_is_core(n) for n in sources) >= 40, "the core's modules were not found"
+    # the reader finds lazy imports inside functions (uautopilot.cli.run imports sim lazily)
+    assert any(m == "sim.f16" for _, m in _imports(sources["uautopilot.cli.run"]))
+
+
+def test_the_core_imports_nothing_of_io_the_simulator_or_the_bridge():
     offenders = []
-    for path in _core_sources():
-        tree = ast.parse(path.read_text(), filename=str(path))
-        for node in ast.walk(tree):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                names = [node.module]
-            for name in names:
-                if name.split(".")[0] in FORBIDDEN_IMPORTS:
-                    offenders.append(
-                        f"{path.relative_to(PACKAGE_DIR)}:{node.lineno} imports {name}"
-                    )
+    for name, path in _sources().items():
+        if not _is_core(name):
+            continue
+        for line, module in _imports(path):
+            if module.split(".")[0] in CORE_FORBIDDEN:
+                offenders.append(f"{name}:{line} imports {module}")
+        for node in ast.walk(ast.parse(path.read_text())):
             if (
                 isinstance(node, ast.Call)
                 and isinstance(node.func, ast.Name)
-                and node.func.id in FORBIDDEN_CALLS
+                and node.func.id in CORE_FORBIDDEN_CALLS
             ):
-                offenders.append(
-                    f"{path.relative_to(PACKAGE_DIR)}:{node.lineno} calls {node.func.id}"
-                )
+                offenders.append(f"{name}:{node.lineno} calls {node.func.id}")
     assert not offenders, "the control core must stay pure:\n" + "\n".join(offenders)
+
+
+def test_mavlink_bridge_never_imports_sim_or_the_cli():
+    offenders = [
+        f"{name}:{line} imports {module}"
+        for name, path in _sources().items()
+        if name.split(".")[0] == "mavlink_bridge"
+        for line, module in _imports(path)
+        if module.split(".")[0] == "sim"
+        or module == "uautopilot.cli"
+        or module.startswith("uautopilot.cli.")
+    ]
+    assert not offenders, "\n".join(offenders)
+
+
+def test_sim_does_not_import_the_cli():
+    offenders = [
+        f"{name}:{line} imports {module}"
+        for name, path in _sources().items()
+        if name.split(".")[0] == "sim"
+        for line, module in _imports(path)
+        if module == "uautopilot.cli" or module.startswith("uautopilot.cli.")
+    ]
+    assert not offenders, "\n".join(offenders)
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+    counter = 0
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            v, children = work[-1]
+            for w in children:
+                if w not in index:
+                    index[w] = low[w] = counter
+                    counter += 1
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                    break
+                if w in on_stack:
+                    low[v] = min(low[v], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = []
+                    while True:
+                        w = stack.pop()
+                        on_stack.discard(w)
+                        comp.append(w)
+                        if w == v:
+                            break
+                    if len(comp) > 1:
+                        found.append(sorted(comp))
+    return found
+
+
+def _graph() -> dict[str, set[str]]:
+    sources = _sources()
+    return {
+        name: {m for _, m in _imports(path) if m in sources and m != name}
+        for name, path in sources.items()
+    }
+
+
+def test_no_modules_import_each_other():
+    assert _cycles(_graph()) == []
+
+
+def test_the_cycle_finder_finds_a_loop():  # the rule above can fail
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
+    assert _cycles(graph) == [["a", "b", "c"]]
 
 
 def test_importing_every_core_module_loads_no_mavlink_sim_or_dashboard_code():
@@ -80,5 +207,68 @@ def test_importing_every_core_module_loads_no_mavlink_sim_or_dashboard_code():
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
     ).stdout.splitlines()
-    assert int(out[0]) >= 5, "module discovery found too few uautopilot modules"
+    assert int(out[0]) >= 40, "module discovery found too few uautopilot modules"
     assert out[1] == "", f"importing uautopilot pulled in: {out[1]}"
+
+
+def _no_jsbsim(tmp_path: Path) -> dict[str, str]:
+    """An environment in which ``import jsbsim`` fails, as on a machine without it."""
+    blocker = tmp_path / "no_jsbsim"
+    (blocker / "jsbsim").mkdir(parents=True)
+    (blocker / "jsbsim" / "__init__.py").write_text(
+        "raise ImportError('jsbsim is not installed (blocked by the test)')\n"
+    )
+    import os
+
+    return {**os.environ, "PYTHONPATH": str(blocker)}
+
+
+def test_jsbsim_blocker_works(tmp_path):  # the flight below can fail for want of jsbsim
+    out = subprocess.run(
+        [sys.executable, "-c", "import sim.f16"],
+        env=_no_jsbsim(tmp_path),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode != 0 and "jsbsim is not installed" in out.stderr
+
+
+@pytest.mark.slow
+def test_the_quadrotor_autopilot_flies_without_jsbsim(tmp_path):
+    mission = load_mission(MISSIONS / "takeoff_hover_land.waypoints")
+    sim_port, gcs_port = free_port(), free_udp_port()
+    home = mission.home
+    with Processes(tmp_path) as procs:
+        procs.start_sim(sim_port, speed_factor=4.0)
+        autopilot = procs.start(
+            "autopilot",
+            [
+                sys.executable,
+                "-m",
+                "uautopilot",
+                "run",
+                f"--sim=tcp:127.0.0.1:{sim_port}",
+                f"--gcs=udpout:127.0.0.1:{gcs_port}",
+                f"--home={home.lat_deg!r},{home.lon_deg!r},{home.alt_amsl_m!r}",
+            ],
+            env=_no_jsbsim(tmp_path),
+        )
+        gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
+        try:
+            deadline = time.monotonic() + 60.0
+            while autopilot.poll() is None and time.monotonic() < deadline:
+                try:
+                    gs.wait_heartbeat(1.0)
+                    break
+                except Exception:
+                    continue
+            assert autopilot.poll() is None, procs.output("autopilot")[-2000:]
+            gs.upload(mission)
+            gs.arm()
+            gs.start_mission()
+            assert gs.watch_mission(len(mission.items), 60.0), procs.output("autopilot")[-2000:]
+        finally:
+            gs.close()
+        assert gs.progress.was_armed and not gs.progress.armed  # took off, flew, landed

@@ -17,12 +17,8 @@ import threading
 import time
 from pathlib import Path
 
+from tests.support.common import HOME, HOME_ARG, REPO
 from uautopilot.cli.sitl import free_port
-from uautopilot.mission.model import HomePosition
-
-HOME = HomePosition(47.397742, 8.545594, 488.0)
-HOME_ARG = f"{HOME.lat_deg!r},{HOME.lon_deg!r},{HOME.alt_amsl_m!r}"
-REPO = Path(__file__).resolve().parents[2]
 
 
 def free_udp_port() -> int:
@@ -37,11 +33,13 @@ class Processes:
         self.procs: dict[str, subprocess.Popen] = {}
         self._files: list = []
 
-    def start(self, name: str, argv: list[str], *, stdin=subprocess.DEVNULL) -> subprocess.Popen:
+    def start(
+        self, name: str, argv: list[str], *, stdin=subprocess.DEVNULL, env=None
+    ) -> subprocess.Popen:
         out = open(self.tmp / f"{name}.out", "w")  # closed in stop_all
         err = open(self.tmp / f"{name}.err", "w")
         self._files += [out, err]
-        proc = subprocess.Popen(argv, stdout=out, stderr=err, stdin=stdin, cwd=REPO)
+        proc = subprocess.Popen(argv, stdout=out, stderr=err, stdin=stdin, cwd=REPO, env=env)
         self.procs[name] = proc
         return proc
 
