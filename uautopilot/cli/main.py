@@ -162,7 +162,10 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
             "127.0.0.1:14550 and :14540; connect a ground station (Ctrl-C to stop)",
             flush=True,
         )
-        return serve(speed_factor=args.speed_factor if args.speed_factor is not None else 1.0)
+        return serve(
+            speed_factor=args.speed_factor if args.speed_factor is not None else 1.0,
+            vehicle=args.vehicle,
+        )
     try:
         mission = load_mission(args.mission)
         log = sys.stderr if args.verbose else None

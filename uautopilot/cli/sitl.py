@@ -367,14 +367,16 @@ def serve(
     home: str | None = None,
     speed_factor: float | None = 1.0,
     log=None,
+    vehicle: str = registry.DEFAULT,
 ) -> int:
     """Run both processes for an external ground station until one of them ends (returns 1)
     or Ctrl-C / SIGTERM (returns 0); both are ended before it returns."""
-    sim_args = ["--port", str(sim_port)]
-    ap_args = ["--sim", f"tcp:127.0.0.1:{sim_port}"]
+    spec = registry.vehicle(vehicle)
+    sim_args = ["--port", str(sim_port), f"--vehicle={spec.name}"]
+    ap_args = ["--sim", f"tcp:127.0.0.1:{sim_port}", f"--vehicle={spec.name}"]
     if home:
-        sim_args += ["--home", home]
-        ap_args += ["--home", home]
+        sim_args += [f"--home={home}"]
+        ap_args += [f"--home={home}"]
     if speed_factor is not None:
         sim_args += ["--speed-factor", str(speed_factor)]
     for url in gcs_urls:
