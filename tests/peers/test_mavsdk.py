@@ -5,8 +5,9 @@ processes on free ports of 127.0.0.1, paced at ``SPEED`` times real time so that
 wall-clock machinery (its 0.5 s command retries, 2.5 s mission-protocol timeouts, 20 Hz offboard
 stream, 3 s link timeout) meets a vehicle that answers on its own wall clock. The autopilot
 streams to the UDP port MAVSDK listens on (``udpin://127.0.0.1:P``) and answers it there, as PX4
-SITL does on 14540. Every assertion is on what the vehicle did (positions, velocities, modes,
-the landed state in telemetry) before a wall-clock deadline, not on a call having returned.
+SITL does on 14540 (the set-up and the helpers: ``tests.support.mavsdk_sitl``). Every assertion
+is on what the vehicle did (positions, velocities, modes, the landed state in telemetry) before
+a wall-clock deadline, not on a call having returned.
 
 Differences from a PX4 vehicle the tests work with (see the navigator and guidance docstrings):
 a mission flown from the ground must start with a takeoff item (MAVSDK: ``vehicle_action =
@@ -20,163 +21,33 @@ from __future__ import annotations
 
 import asyncio
 import math
-import socket
 import subprocess
 import sys
 import time
 from collections.abc import Awaitable, Callable
-from contextlib import asynccontextmanager
-from dataclasses import dataclass, field
-from pathlib import Path
 
 import pytest
-from mavsdk import LogLevel, log_subscribe
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
-from mavsdk.asyncio.plugins.action import ActionAsync
-from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
-from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
-from mavsdk.asyncio.plugins.param import ParamAsync
-from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryAsync
+from mavsdk.asyncio.plugins.mission import MissionItem, MissionPlan
+from mavsdk.asyncio.plugins.offboard import PositionNedYaw, VelocityNedYaw
+from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState
 
+from tests.support.common import HOME, MISSIONS
+from tests.support.mavsdk_sitl import Sitl, connected, is_, sim_time, sitl_processes
 from uautopilot.cli.mission_files import load_mission
-from uautopilot.cli.sitl import _Processes, free_port
-from uautopilot.mission.model import HomePosition, geodetic_to_ned, ned_to_geodetic
+from uautopilot.mission.model import geodetic_to_ned, ned_to_geodetic
 
-ROOT = Path(__file__).resolve().parents[2]
-HOME = HomePosition(47.397742, 8.545594, 488.0)
 SPEED = 4.0  # simulated seconds per wall second
-CONNECT_S = 30.0  # wall: processes up, MAVSDK has found the autopilot and its health is OK
 TEST_S = 150.0  # wall: the bound on one whole test (each step has its own, shorter one)
 _NAN = math.nan
 
 
-def _mavsdk_log(level: LogLevel, message: str, file: str | None, line: int) -> bool:
-    # MAVSDK prints its debug chatter to stdout; keep warnings and errors (pytest shows them
-    # with a failure) and drop the rest.
-    if level >= LogLevel.WARN:
-        print(f"mavsdk {level.name}: {message}", flush=True)
-    return True
-
-
-log_subscribe(_mavsdk_log)
-
-
-@dataclass
-class Sitl:
-    """Simulator + autopilot processes; the UDP port MAVSDK must listen on."""
-
-    procs: _Processes
-    gcs_port: int
-    log_path: Path
-
-    @property
-    def url(self) -> str:
-        return f"udpin://127.0.0.1:{self.gcs_port}"
-
-    def log_tail(self, n: int = 30) -> str:
-        lines = self.log_path.read_text(errors="replace").splitlines()
-        return "\n".join(lines[-n:])
-
-
 @pytest.fixture
 def sitl(tmp_path):
-    home = f"{HOME.lat_deg!r},{HOME.lon_deg!r},{HOME.alt_amsl_m!r}"
-    sim_port, gcs_port = free_port(), free_port(socket.SOCK_DGRAM)
-    sim_args = ["--port", str(sim_port), "--home", home, "--speed-factor", str(SPEED)]
-    sim_args += ["--accept-timeout", str(CONNECT_S)]
-    ap_args = ["--sim", f"tcp:127.0.0.1:{sim_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}"]
-    ap_args += ["--home", home]
-    log_path = tmp_path / "processes.log"
-    with open(log_path, "w") as log:
-        procs = _Processes(sim_args, ap_args, log)
-        try:
-            yield Sitl(procs, gcs_port, log_path)
-        finally:
-            procs.stop()
+    with sitl_processes(tmp_path, HOME, SPEED) as sitl:
+        yield sitl
     # the simulator's closing line: simulated time, wall time, real-time factor (pytest -s)
-    print(*(line for line in log_path.read_text().splitlines() if line.startswith("simulated")))
-
-
-@dataclass
-class Vehicle:
-    """The MAVSDK plugins on the discovered autopilot, and what it said (STATUSTEXT)."""
-
-    sitl: Sitl
-    system: object
-    telemetry: TelemetryAsync
-    action: ActionAsync
-    mission: MissionAsync
-    offboard: OffboardAsync
-    param: ParamAsync
-    texts: list[str] = field(default_factory=list)
-
-    def context(self) -> str:
-        return f"vehicle said: {self.texts[-6:]}\nprocesses' output (tail):\n{self.sitl.log_tail()}"
-
-    async def wait_for(
-        self, what: str, check: Callable[[], Awaitable[bool]], timeout_s: float
-    ) -> float:
-        """Poll ``check`` every 50 ms until true; return the wall seconds it took."""
-        t0 = time.monotonic()
-        while not await check():
-            self.sitl.procs.check()
-            if time.monotonic() - t0 > timeout_s:
-                raise AssertionError(
-                    f"timed out after {timeout_s} s waiting for {what}\n{self.context()}"
-                )
-            await asyncio.sleep(0.05)
-        return time.monotonic() - t0
-
-    async def ned(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        pv = await self.telemetry.position_velocity_ned()
-        p, v = pv.position, pv.velocity
-        return (p.north_m, p.east_m, p.down_m), (v.north_m_s, v.east_m_s, v.down_m_s)
-
-    async def landed_and_disarmed(self) -> bool:
-        return (
-            not await self.telemetry.armed()
-            and await self.telemetry.landed_state() == LandedState.ON_GROUND
-            and not await self.telemetry.in_air()
-        )
-
-
-@asynccontextmanager
-async def connected(sitl: Sitl):
-    """MAVSDK as a ground station on ``sitl.url``; yields the Vehicle once it is armable."""
-    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    async with Mavsdk(config) as mavsdk:
-        t0 = time.monotonic()
-        await mavsdk.add_any_connection(sitl.url)
-        system = await mavsdk.first_autopilot(timeout_s=CONNECT_S)
-        if system is None:
-            sitl.procs.check()
-            raise AssertionError(f"MAVSDK found no autopilot in {CONNECT_S} s:\n{sitl.log_tail()}")
-        v = Vehicle(
-            sitl,
-            system,
-            TelemetryAsync(system),
-            ActionAsync(system),
-            MissionAsync(system),
-            OffboardAsync(system),
-            ParamAsync(system),
-        )
-
-        async def collect_texts():
-            async for text in v.telemetry.subscribe_status_text():
-                v.texts.append(text.text)
-
-        texts = asyncio.ensure_future(collect_texts())
-
-        async def armable() -> bool:
-            return (await v.telemetry.health()).is_armable
-
-        try:
-            await v.wait_for(
-                "the health checks to pass", armable, CONNECT_S - (time.monotonic() - t0)
-            )
-            yield v
-        finally:
-            texts.cancel()
+    lines = sitl.log_path.read_text().splitlines()
+    print(*(line for line in lines if line.startswith("simulated")))
 
 
 def run(body: Callable[[Sitl], Awaitable[None]], sitl: Sitl) -> None:
@@ -185,16 +56,6 @@ def run(body: Callable[[Sitl], Awaitable[None]], sitl: Sitl) -> None:
 
 def _dist(a, b) -> float:
     return math.dist(a, b)
-
-
-async def _is(value: Awaitable, want) -> bool:
-    return await value == want
-
-
-async def _sim_time(tel: TelemetryAsync) -> float:
-    """The vehicle's clock, s: ATTITUDE.time_boot_ms (simulation time) as MAVSDK stamps the
-    attitude."""
-    return (await tel.attitude_euler()).timestamp_us * 1e-6
 
 
 # --- discovery and telemetry -------------------------------------------------------------------
@@ -338,7 +199,7 @@ def test_mission_upload_download_fly_and_return(sitl):
                 await v.mission.start_mission()
                 await v.wait_for(
                     "MISSION mode",
-                    lambda: _is(v.telemetry.flight_mode(), FlightMode.MISSION),
+                    lambda: is_(v.telemetry.flight_mode(), FlightMode.MISSION),
                     5.0,
                 )
                 await v.wait_for("in the air", v.telemetry.in_air, 20.0)
@@ -394,14 +255,14 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
 
             await v.wait_for("5 m above home", at_takeoff_alt, 20.0)
             await v.wait_for(
-                "HOLD after the takeoff", lambda: _is(tel.flight_mode(), FlightMode.HOLD), 10.0
+                "HOLD after the takeoff", lambda: is_(tel.flight_mode(), FlightMode.HOLD), 10.0
             )
             assert await tel.in_air()
 
             # offboard position: an initial setpoint where it is, start, then a target
             await off.set_position_ned(PositionNedYaw(0.0, 0.0, -5.0, 0.0))
             await off.start()
-            await v.wait_for("OFFBOARD", lambda: _is(tel.flight_mode(), FlightMode.OFFBOARD), 5.0)
+            await v.wait_for("OFFBOARD", lambda: is_(tel.flight_mode(), FlightMode.OFFBOARD), 5.0)
             target = (6.0, 4.0, -7.0)
             await off.set_position_ned(PositionNedYaw(*target, 90.0))
 
@@ -421,13 +282,13 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
             await off.set_velocity_ned(VelocityNedYaw(1.0, 0.0, 0.0, 90.0))
             await asyncio.sleep(4.0 / SPEED)  # accelerate (4 s of sim time)
             p0, _ = await v.ned()
-            t0 = await _sim_time(tel)
+            t0 = await sim_time(tel)
             samples = []
             for _ in range(10):
                 await asyncio.sleep(0.5 / SPEED)
                 samples.append((await v.ned())[1])
             p1, _ = await v.ned()
-            t1 = await _sim_time(tel)
+            t1 = await sim_time(tel)
             for vn, ve, vd in samples:
                 assert vn == pytest.approx(1.0, abs=0.05) and abs(ve) < 0.05 and abs(vd) < 0.05
             assert (p1[0] - p0[0]) / (t1 - t0) == pytest.approx(1.0, abs=0.05)
@@ -437,7 +298,7 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
             stopped_at, _ = await v.ned()
             await off.stop()
             await v.wait_for(
-                "HOLD after offboard", lambda: _is(tel.flight_mode(), FlightMode.HOLD), 5.0
+                "HOLD after offboard", lambda: is_(tel.flight_mode(), FlightMode.HOLD), 5.0
             )
             await asyncio.sleep(3.0 / SPEED)  # the braking overshoot is over in < 1 s sim
             hold, _ = await v.ned()
@@ -451,7 +312,7 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
             # return to launch: climbs to RTL_RETURN_ALT, flies home, lands, disarms
             await v.action.return_to_launch()
             await v.wait_for(
-                "RTL", lambda: _is(tel.flight_mode(), FlightMode.RETURN_TO_LAUNCH), 5.0
+                "RTL", lambda: is_(tel.flight_mode(), FlightMode.RETURN_TO_LAUNCH), 5.0
             )
             await v.wait_for("landed and disarmed after RTL", v.landed_and_disarmed, 60.0)
             (n, e, d), _ = await v.ned()
@@ -463,7 +324,7 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
             await v.action.takeoff()
             await v.wait_for("5 m above home", at_takeoff_alt, 20.0)
             await v.action.land()
-            await v.wait_for("LAND", lambda: _is(tel.flight_mode(), FlightMode.LAND), 5.0)
+            await v.wait_for("LAND", lambda: is_(tel.flight_mode(), FlightMode.LAND), 5.0)
             await v.wait_for("landed and disarmed after LAND", v.landed_and_disarmed, 40.0)
             (n, e, d), _ = await v.ned()
             assert math.hypot(n, e) < 0.3 and abs(d) < 0.3, (n, e, d)
@@ -474,12 +335,12 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
 # --- the example script ------------------------------------------------------------------------
 
 
-SCRIPT = ROOT / "missions" / "sitl_mavsdk.py"
+SCRIPT = MISSIONS / "sitl_mavsdk.py"
 
 
 @pytest.mark.slow
 def test_example_script_flies_a_mission_file(sitl):
-    plan = ROOT / "missions" / "box_20m.plan"
+    plan = MISSIONS / "box_20m.plan"
     n = len(load_mission(plan).items)
     t0 = time.monotonic()
     out = subprocess.run(
