@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import euler_to_quaternion, wrap_angle
 from uautopilot.methods.design import LinearDesign, lqr
 from uautopilot.methods.discretise import euler, zoh
 from uautopilot.validate import finite_array
@@ -47,11 +48,6 @@ from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorPara
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 __all__ = ["LinearLqrBaseline", "LqrWeights", "Px4Gains", "Px4StylePid"]
-
-
-def _wrap(angle: float) -> float:
-    """Angle in [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _check_inputs(state, setpoint, dt: float, design_dt: float, who: str) -> np.ndarray:
@@ -246,7 +242,7 @@ class LinearLqrBaseline:
             yaw_ref = self._yaw_hold
         x_ref, u_ref = self.reference(setpoint, yaw_ref)
         err = x - x_ref
-        err[PSI] = _wrap(err[PSI])
+        err[PSI] = wrap_angle(err[PSI])
         rot = _heading_rotation(yaw_ref)
         err[X : Y + 1] = rot @ err[X : Y + 1]
         err[VEL.start : VEL.start + 2] = rot @ err[VEL.start : VEL.start + 2]
@@ -384,21 +380,6 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _quat_conj(q: np.ndarray) -> np.ndarray:
     return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
-def _quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
-    """ZYX: q = q_z(psi) q_y(theta) q_x(phi), the rotation body -> NED of the state."""
-    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
 
 
 def _quat_from_dcm(r: np.ndarray) -> np.ndarray:
@@ -707,7 +688,7 @@ class Px4StylePid:
             yaw_sp = self._yaw_hold
         thr_sp = self._position_velocity(pos, vel, setpoint, dt)
         qd = self.thrust_to_attitude(thr_sp, yaw_sp)
-        q = _quat_from_euler(*att)
+        q = np.array(euler_to_quaternion(*att))  # ZYX, body -> NED (w >= 0: the sign cancels)
         rate_sp = self._attitude(q, qd)
         torque = self._rates(rate, rate_sp, dt)
         return self.mix(float(np.linalg.norm(thr_sp)), torque)

@@ -77,9 +77,10 @@ from dataclasses import dataclass
 
 import jsbsim
 import numpy as np
-import pymap3d
 
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import wrap_angle
+from uautopilot.geodesy import geodetic_to_ned
 from uautopilot.mission.model import HomePosition
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.f16 import state as S
@@ -233,11 +234,6 @@ def _quiet():
             captured.text = text.getvalue() + sink.read().decode(errors="replace")
 
 
-def _wrap(angle: float) -> float:
-    wrapped = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
-
-
 class F16Sim:
     """JSBSim's f16, trimmed at ``initial``; see the module docstring.
 
@@ -261,11 +257,6 @@ class F16Sim:
         self.home = initial.home
         self.physics_dt = 1.0 / rate
         self.jsbsim_output = ""
-        # NED of a geodetic point: uautopilot.mission.model.geodetic_to_ned (pymap3d on the home
-        # altitude surface), with home's ECEF position computed once
-        self._ell = pymap3d.Ellipsoid.from_name("wgs84")
-        h = self.home
-        self._home_ecef = pymap3d.geodetic2ecef(h.lat_deg, h.lon_deg, h.alt_amsl_m, self._ell)
         self._fdm, self.trim_result = self._build(initial)
         self._steps = 0
         self._dt_cached, self._n_cached = math.nan, 0
@@ -413,14 +404,16 @@ class F16Sim:
         f = self._fdm
         x = np.empty(S.N_STATE)
         alt = f["position/h-sl-ft"] * FT
-        x[S.N], x[S.E] = self._north_east(f["position/lat-geod-deg"], f["position/long-gc-deg"])
+        x[S.N], x[S.E], _ = geodetic_to_ned(  # north, east on the home-altitude surface
+            f["position/lat-geod-deg"], f["position/long-gc-deg"], alt, self.home
+        )
         x[S.D] = self.home.alt_amsl_m - alt  # down = -(alt - home alt), as geodetic_to_ned
         x[S.VN] = f["velocities/v-north-fps"] * FT
         x[S.VE] = f["velocities/v-east-fps"] * FT
         x[S.VD] = f["velocities/v-down-fps"] * FT
         x[S.PHI] = f["attitude/phi-rad"]
         x[S.THETA] = f["attitude/theta-rad"]
-        x[S.PSI] = _wrap(f["attitude/psi-rad"])
+        x[S.PSI] = wrap_angle(f["attitude/psi-rad"])
         x[S.P] = f["velocities/p-rad_sec"]
         x[S.Q] = f["velocities/q-rad_sec"]
         x[S.R] = f["velocities/r-rad_sec"]
@@ -436,15 +429,6 @@ class F16Sim:
         x[S.MACH] = f["velocities/mach"]
         x[S.THRUST] = f["propulsion/engine/thrust-lbs"] * LBF
         return x
-
-    def _north_east(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        """North, east of ``uautopilot.mission.model.geodetic_to_ned`` (the same pymap3d calls:
-        the point on the home-altitude surface, its ECEF offset from home rotated to ENU)."""
-        h = self.home
-        x, y, z = pymap3d.geodetic2ecef(lat_deg, lon_deg, h.alt_amsl_m, self._ell)
-        x0, y0, z0 = self._home_ecef
-        e, n, _ = pymap3d.uvw2enu(x - x0, y - y0, z - z0, h.lat_deg, h.lon_deg)
-        return float(n), float(e)
 
     def property(self, name: str) -> float:
         """Read any JSBSim property (for tests and diagnostics), in JSBSim's units."""

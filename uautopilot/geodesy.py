@@ -54,6 +54,7 @@ __all__ = [
 #: WGS-84 semi-major and semi-minor axes, m, as pymap3d's Ellipsoid.from_name("wgs84")
 WGS84_A_M = 6378137.0
 WGS84_B_M = 6356752.31424518
+_WGS84 = pymap3d.Ellipsoid.from_name("wgs84")  # pymap3d's default, built once (~3 us a call)
 
 
 # --- pymap3d (numpy) -------------------------------------------------------------------------
@@ -61,13 +62,13 @@ WGS84_B_M = 6356752.31424518
 
 @functools.lru_cache(maxsize=16)
 def _home_ecef(home) -> tuple[float, float, float]:
-    return pymap3d.geodetic2ecef(home.lat_deg, home.lon_deg, home.alt_amsl_m)
+    return pymap3d.geodetic2ecef(home.lat_deg, home.lon_deg, home.alt_amsl_m, _WGS84)
 
 
 def _enu_on_home_surface(lat_deg: float, lon_deg: float, home):
     """pymap3d.geodetic2enu of (lat, lon, home alt) from home: the same calls, with home's
     ECEF position computed once."""
-    x, y, z = pymap3d.geodetic2ecef(lat_deg, lon_deg, home.alt_amsl_m)
+    x, y, z = pymap3d.geodetic2ecef(lat_deg, lon_deg, home.alt_amsl_m, _WGS84)
     x0, y0, z0 = _home_ecef(home)
     return pymap3d.uvw2enu(x - x0, y - y0, z - z0, home.lat_deg, home.lon_deg)
 
@@ -93,7 +94,7 @@ def ned_to_geodetic(
     lat = lon = 0.0
     for rounds in range(1, 21):
         lat, lon, _h = pymap3d.ned2geodetic(
-            north_m, east_m, drop, home.lat_deg, home.lon_deg, home.alt_amsl_m
+            north_m, east_m, drop, home.lat_deg, home.lon_deg, home.alt_amsl_m, _WGS84
         )
         _, _, up = _enu_on_home_surface(float(lat), float(lon), home)
         settled = abs(-up - drop) < 1e-6

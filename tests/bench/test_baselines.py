@@ -12,13 +12,13 @@ import pytest
 from bench.baselines import LinearLqrBaseline, LqrWeights, Px4StylePid
 from sim.quadrotor import QuadrotorSim, WindModel
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import rotation_body_to_ned
 from uautopilot.methods.design import lqr
 from uautopilot.methods.discretise import zoh
 from uautopilot.vehicles.quadrotor.dynamics import (
     VEL,
     allocation_matrix,
     hover_linearisation,
-    rotation_body_to_ned,
 )
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed

@@ -10,6 +10,7 @@ import pytest
 
 from sim.quadrotor import QuadrotorSim, WindModel
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import rotation_body_to_ned
 from uautopilot.vehicles.quadrotor import dynamics as dyn
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
@@ -112,7 +113,7 @@ def test_torque_free_rotation_conserves_angular_momentum_in_ned():
     x = run(QuadrotorSim(params), x0, np.full(4, HOVER), 0.004, 250)
 
     def momentum(s):
-        return dyn.rotation_body_to_ned(s[dyn.ATT]) @ (inertia * s[dyn.RATE])
+        return rotation_body_to_ned(s[dyn.ATT]) @ (inertia * s[dyn.RATE])
 
     assert np.max(np.abs(x[dyn.RATE] - x0[dyn.RATE])) > 0.5  # the gyroscopic terms acted
     np.testing.assert_allclose(momentum(x), momentum(x0), rtol=0, atol=1e-12)

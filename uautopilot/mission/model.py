@@ -31,9 +31,9 @@ from dataclasses import dataclass, fields
 from enum import IntEnum
 
 import numpy as np
-import pymap3d
 
 from uautopilot.errors import InvalidInputError
+from uautopilot.geodesy import geodetic_to_ned, ned_to_geodetic
 
 
 class MavFrame(IntEnum):
@@ -503,41 +503,9 @@ def check_item_in_mission(item: MissionItem, index: int, home: HomePosition) -> 
 
 
 # ---------------------------------------------------------------------------------------------
-# Geodesy: geodetic (WGS-84) <-> local NED with its origin at home.
-
-
-def _ned_north_east(lat: float, lon: float, home: HomePosition) -> tuple[float, float, float]:
-    n, e, d = pymap3d.geodetic2ned(
-        lat, lon, home.alt_amsl_m, home.lat_deg, home.lon_deg, home.alt_amsl_m
-    )
-    return float(n), float(e), float(d)
-
-
-def geodetic_to_ned(lat_deg: float, lon_deg: float, alt_amsl_m: float, home: HomePosition):
-    """Return (north, east, down) in metres of a WGS-84 point relative to home.
-
-    North and east come from pymap3d.geodetic2ned on the home altitude surface; down is the
-    altitude difference, -(alt - home alt), not the tangent-plane drop: an altitude is what the
-    vehicle holds, and the drop of the Earth's surface below the tangent plane (8 cm at 1 km)
-    is not a height change the vehicle should follow.
-    """
-    n, e, _ = _ned_north_east(lat_deg, lon_deg, home)
-    return n, e, -(alt_amsl_m - home.alt_amsl_m)
-
-
-def ned_to_geodetic(north_m: float, east_m: float, down_m: float, home: HomePosition):
-    """Inverse of ``geodetic_to_ned``: return (lat_deg, lon_deg, alt_amsl_m)."""
-    # Find the point on the home-altitude surface whose tangent-plane north/east are given:
-    # ned2geodetic needs the tangent-plane drop at that point, which depends (weakly) on the
-    # point itself, so iterate; three rounds reach 1e-12 m within tens of km.
-    drop = 0.0
-    lat = lon = 0.0
-    for _ in range(3):
-        lat, lon, _h = pymap3d.ned2geodetic(
-            north_m, east_m, drop, home.lat_deg, home.lon_deg, home.alt_amsl_m
-        )
-        _, _, drop = _ned_north_east(float(lat), float(lon), home)
-    return float(lat), float(lon), home.alt_amsl_m - down_m
+# Geodesy: geodetic (WGS-84) <-> local NED with its origin at home is uautopilot.geodesy
+# (geodetic_to_ned, ned_to_geodetic: pymap3d on the home-altitude surface, down = -(alt - home
+# alt)); the mission's users import them from here too.
 
 
 @dataclass(frozen=True)
@@ -580,7 +548,7 @@ _Z_USED = frozenset(
 def _local_item(item: MissionItem, home: HomePosition) -> LocalItem:
     north = east = down = None
     if item.has_position:
-        north, east, _ = _ned_north_east(item.x, item.y, home)
+        north, east, _ = geodetic_to_ned(item.x, item.y, home.alt_amsl_m, home)
     if item.command in _Z_USED and not math.isnan(item.z):
         if item.frame in RELATIVE_FRAMES:
             down = -item.z

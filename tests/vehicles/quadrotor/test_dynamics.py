@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import rotation_body_to_ned
 from uautopilot.vehicles.quadrotor import dynamics as dyn
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 
@@ -174,7 +175,7 @@ def test_thrust_tilts_the_right_way():
 
 def test_rotation_matrix_is_standard_zyx():
     att = np.random.default_rng(5).uniform(-3, 3, size=(6, 3))
-    r = dyn.rotation_body_to_ned(att)
+    r = rotation_body_to_ned(att)  # the one rotation (uautopilot.frames)
     for (phi, th, psi), ri in zip(att, r, strict=True):
         rx = np.array(
             [[1, 0, 0], [0, math.cos(phi), -math.sin(phi)], [0, math.sin(phi), math.cos(phi)]]

@@ -69,6 +69,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import wrap_angle
 from uautopilot.methods.design import LinearDesign, from_gain, lqr
 from uautopilot.methods.discretise import zoh
 from uautopilot.methods.ustatespace import Inversion, invert
@@ -85,11 +86,6 @@ __all__ = [
     "RowInversion",
     "case3_loop",
 ]
-
-
-def _wrap(angle: float) -> float:
-    wrapped = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
 
 
 def _finite(value, name: str) -> float:
@@ -582,7 +578,7 @@ class F16Autopilot:
             self._started = True
 
         # --- lateral: course -> turn rate -> bank (slewed, limited) -> coordinated turn -------
-        eta = _wrap(setpoint.course_rad - math.atan2(ve, vn))
+        eta = wrap_angle(setpoint.course_rad - math.atan2(ve, vn))
         if abs(eta) > _TURN_HYSTERESIS and eta * self._turn_sign < 0.0:
             eta -= math.copysign(2.0 * math.pi, eta)  # near 180 deg: keep turning the same way
         if eta != 0.0:

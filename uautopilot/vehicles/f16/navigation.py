@@ -60,7 +60,9 @@ from enum import Enum
 
 import numpy as np
 
+from uautopilot.atmosphere import equivalent_airspeed, isa_density, speed_of_sound
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import wrap_angle
 from uautopilot.mission.model import (
     SPEED_DEFAULT,
     SPEED_NO_CHANGE,
@@ -91,26 +93,9 @@ __all__ = [
 ]
 
 
-# --- atmosphere (ISA troposphere, for the speed checks) ---------------------------------------
-
-_T0, _P0, _RHO0, _LAPSE, _R_AIR, _GAMMA = 288.15, 101325.0, 1.225, 0.0065, 287.053, 1.4
-
-
-def isa_density(alt_amsl_m: float) -> float:
-    """ISA density, kg/m^3, troposphere (up to 11 km)."""
-    t = _T0 - _LAPSE * min(alt_amsl_m, 11000.0)
-    return _RHO0 * (t / _T0) ** (G0 / (_LAPSE * _R_AIR) - 1.0)
-
-
-def speed_of_sound(alt_amsl_m: float) -> float:
-    """ISA speed of sound, m/s (troposphere)."""
-    t = _T0 - _LAPSE * min(alt_amsl_m, 11000.0)
-    return math.sqrt(_GAMMA * _R_AIR * t)
-
-
-def equivalent_airspeed(true_airspeed_m_s: float, alt_amsl_m: float) -> float:
-    """EAS = TAS sqrt(rho / rho0), m/s (calibrated airspeed is within ~2 % below Mach 0.7)."""
-    return true_airspeed_m_s * math.sqrt(isa_density(alt_amsl_m) / _RHO0)
+# --- atmosphere -------------------------------------------------------------------------------
+# uautopilot.atmosphere's ISA (isa_density, speed_of_sound and equivalent_airspeed for the speed
+# checks), exported here too.
 
 
 # --- parameters -------------------------------------------------------------------------------
@@ -529,11 +514,6 @@ class F16NavOutput:
     complete: bool
 
 
-def _wrap(angle: float) -> float:
-    wrapped = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
-
-
 class F16Navigator:
     """Flies a validated mission (see the module docstring).
 
@@ -708,7 +688,7 @@ class F16Navigator:
         if dist <= radius:
             return None
         bearing = math.atan2(te - e, tn - n)
-        eta = _wrap(bearing - course)
+        eta = wrap_angle(bearing - course)
         turn = V * V / (G0 * math.tan(self.params.turn_bank_rad))
         chi = course if dist < 2.0 * turn * abs(math.sin(eta)) else bearing
         return F16NavOutput(
@@ -732,13 +712,13 @@ class F16Navigator:
         rate = lam * (V / radius) * max(0.0, 1.0 - abs(dist - radius) / radius)
         if not self._established:
             on_circle = abs(dist - radius) <= max(0.1 * radius, 150.0)
-            if on_circle and abs(_wrap(chi - course)) <= math.radians(20.0):
+            if on_circle and abs(wrap_angle(chi - course)) <= math.radians(20.0):
                 self._established = True
                 events.append(OrbitEstablished(self._orbit_seq))
         else:
             self._orbit_time += dt
         return F16NavOutput(
-            setpoint=F16Setpoint(self._speed, cd, _wrap(chi), rate),
+            setpoint=F16Setpoint(self._speed, cd, wrap_angle(chi), rate),
             phase=phase,
             current_seq=seq,
             target_ned=(cn, ce, cd),

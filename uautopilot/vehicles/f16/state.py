@@ -12,7 +12,7 @@ so the same telemetry and HIL encoders apply::
 name            unit  meaning
 ==============  ====  =========================================================================
 N, E, D         m     position in the local NED frame with its origin at home
-                      (``uautopilot.mission.model.geodetic_to_ned``: down = -(alt - home alt))
+                      (``uautopilot.geodesy.geodetic_to_ned``: down = -(alt - home alt))
 VN, VE, VD      m/s   velocity over ground, NED (still air: also the air-relative velocity)
 PHI THETA PSI   rad   ZYX Euler angles of the body (FRD) relative to NED; psi in (-pi, pi]
 P, Q, R         rad/s body rates about the FRD axes
@@ -46,6 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uautopilot.frames import ned_to_body
 from uautopilot.validate import finite_array
 
 #: the start fuel of a flight (kg in the internal tanks): 4,000 lb, 15 min at MIL near sea
@@ -117,12 +118,7 @@ def still_air_data(phi, theta, psi, vn, ve, vd) -> tuple[float, float, float]:
     only gets attitude and velocity (MAVLink's HIL_STATE_QUATERNION, ODOMETRY) can fill
     AIRSPEED, ALPHA and BETA.
     """
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
-    u = ct * cp * vn + ct * sp * ve - st * vd
-    v = (sf * st * cp - cf * sp) * vn + (sf * st * sp + cf * cp) * ve + sf * ct * vd
-    w = (cf * st * cp + sf * sp) * vn + (cf * st * sp - sf * cp) * ve + cf * ct * vd
+    u, v, w = ned_to_body((vn, ve, vd), phi, theta, psi)
     speed = float(np.sqrt(u * u + v * v + w * w))
     if speed <= 0.0:
         return 0.0, 0.0, 0.0

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import wrap_angle
 from uautopilot.methods.design import LinearDesign, lqr
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.quadrotor.allocation import (
@@ -51,7 +52,6 @@ from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorPara
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 _ZERO3 = [0.0, 0.0, 0.0]
-_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -100,11 +100,6 @@ def _axis_design(q: tuple[float, ...], r: float, dt: float, integral: bool) -> L
         g = np.array([[1.0, dt], [0.0, 1.0]])
         h = np.array([[0.0], [dt]])
     return lqr(g, h, np.diag(q), np.array([[r]]), dt=dt)
-
-
-def _wrap(angle):
-    """Wrap to [-pi, pi) (floats or rows: % is the floor modulo in Python and numpy alike)."""
-    return (angle + math.pi) % _TWO_PI - math.pi
 
 
 @dataclass(frozen=True)
@@ -212,9 +207,9 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     qs_rc = q * sphi + r * cphi
     ra, rr = k.row_att
     ya, yr = k.row_yaw
-    eta_x = ra * _wrap(phi - phi_d) + rr * (p + qs_rc * tth)
-    eta_y = ra * _wrap(theta - theta_d) + rr * (q * cphi - r * sphi)
-    eta_z = ya * _wrap(psi - yaw_d) + yr * (qs_rc / cth)
+    eta_x = ra * wrap_angle(phi - phi_d) + rr * (p + qs_rc * tth)
+    eta_y = ra * wrap_angle(theta - theta_d) + rr * (q * cphi - r * sphi)
+    eta_z = ya * wrap_angle(psi - yaw_d) + yr * (qs_rc / cth)
     # w = W^-1 eta_dot, with W of (5.16): its rows inverted explicitly
     p_d = eta_x - sth * eta_z
     q_d = cphi * eta_y + sphi * cth * eta_z

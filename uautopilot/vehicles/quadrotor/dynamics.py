@@ -295,31 +295,6 @@ def derivative(x, u, params: QuadrotorParams, wind_ned=None) -> np.ndarray:
     return out[0] if single else out
 
 
-def rotation_body_to_ned(attitude) -> np.ndarray:
-    """R = Rz(psi) Ry(theta) Rx(phi) for attitude (3,) or (N, 3) [phi, theta, psi] (rad).
-
-    Returns (3, 3) or (N, 3, 3); v_ned = R @ v_frd. The corrected thesis eq. (5.4).
-    """
-    att = finite_array(attitude, "attitude")
-    if att.shape[-1:] != (3,) or att.ndim > 2:
-        raise InvalidInputError(f"attitude: shape {att.shape} given, (3,) or (N, 3) expected")
-    s = np.sin(att)
-    c = np.cos(att)
-    sphi, sth, spsi = s[..., 0], s[..., 1], s[..., 2]
-    cphi, cth, cpsi = c[..., 0], c[..., 1], c[..., 2]
-    r = np.empty((*att.shape[:-1], 3, 3))
-    r[..., 0, 0] = cpsi * cth
-    r[..., 0, 1] = cpsi * sth * sphi - spsi * cphi
-    r[..., 0, 2] = cpsi * sth * cphi + spsi * sphi
-    r[..., 1, 0] = spsi * cth
-    r[..., 1, 1] = spsi * sth * sphi + cpsi * cphi
-    r[..., 1, 2] = spsi * sth * cphi - cpsi * sphi
-    r[..., 2, 0] = -sth
-    r[..., 2, 1] = cth * sphi
-    r[..., 2, 2] = cth * cphi
-    return r
-
-
 def euler_rate_matrix(attitude) -> np.ndarray:
     """W(phi, theta) of thesis eq. (5.16): [phi_dot, theta_dot, psi_dot] = W @ [p, q, r].
 

@@ -64,6 +64,7 @@ from enum import Enum
 import numpy as np
 
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import wrap_angle
 from uautopilot.mission.model import (
     NAV_COMMANDS,
     SPEED_DEFAULT,
@@ -244,12 +245,6 @@ class NavigatorOutput:
     events: tuple[NavEvent, ...]
     arm_request: bool
     disarm_request: bool
-
-
-def _wrap(angle: float) -> float:
-    """Wrap to (-pi, pi]."""
-    wrapped = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
 
 
 def _braking_speed(distance: float, accel: float, dt: float) -> float:
@@ -552,7 +547,7 @@ class Navigator:
                 position_ned=self._carrot.copy(),
                 velocity_ned=velocity.copy(),
                 acceleration_ned=acceleration.copy(),
-                yaw_rad=_wrap(self._yaw_sp),
+                yaw_rad=wrap_angle(self._yaw_sp),
             ),
             phase=self._phase,
             mode=self._mode,
@@ -736,7 +731,7 @@ class Navigator:
             if stage.yaw_relative:
                 act.yaw_remaining = stage.yaw_angle_rad * (-1.0 if stage.yaw_direction < 0 else 1.0)
             else:
-                diff = _wrap(stage.yaw_angle_rad - self._yaw_sp)
+                diff = wrap_angle(stage.yaw_angle_rad - self._yaw_sp)
                 if stage.yaw_direction > 0 and diff < 0:
                     diff += 2.0 * math.pi
                 elif stage.yaw_direction < 0 and diff > 0:
@@ -852,25 +847,25 @@ class Navigator:
             if act.stage.yaw_rate_rad_s is not None:
                 rate = min(rate, act.stage.yaw_rate_rad_s)
             step = max(-rate * dt, min(rate * dt, act.yaw_remaining))
-            self._yaw_sp = _wrap(self._yaw_sp + step)
+            self._yaw_sp = wrap_angle(self._yaw_sp + step)
             act.yaw_remaining -= step
             if abs(act.yaw_remaining) < _EPS:
                 act.yaw_remaining = 0.0
             return
         if act.yaw_goal is None:
             return
-        err = _wrap(act.yaw_goal - self._yaw_sp)
+        err = wrap_angle(act.yaw_goal - self._yaw_sp)
         limit = self._params.yaw_rate_max_rad_s * dt
         if abs(err) <= limit:
-            self._yaw_sp = _wrap(act.yaw_goal)
+            self._yaw_sp = wrap_angle(act.yaw_goal)
         else:
-            self._yaw_sp = _wrap(self._yaw_sp + math.copysign(limit, err))
+            self._yaw_sp = wrap_angle(self._yaw_sp + math.copysign(limit, err))
 
     def _accepts(self, act: _Active, state: VehicleStateNed) -> bool:
         if not act.line.arrived:
             return False
         if act.yaw_goal is not None and act.stage.yaw_rad is not None:
-            if abs(_wrap(act.yaw_goal - self._yaw_sp)) > 1e-9:
+            if abs(wrap_angle(act.yaw_goal - self._yaw_sp)) > 1e-9:
                 return False
         if not act.stage.check_vehicle:
             return True
