@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mavlink_bridge.hil import codec as hil_codec
+from mavlink_bridge.hil.messages import measure
+from mavlink_bridge.hil.quadrotor import measure_actuators
 from sim.quadrotor import QuadrotorSim, WindModel
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.metrics import FlightSummary, summarise
@@ -117,8 +118,8 @@ def fly_mission(
 
     The loop is the MAVLink runtime's (``mavlink_bridge.runtime``) with direct calls: the same
     flight stack (``QuadrotorStack``: guidance, controller, motor gate), the state as the
-    simulator link reports it (``hil_codec.measure``: float32) and the command as the
-    simulator applies it (``hil_codec.measure_actuators``), so an in-process flight and a SITL
+    simulator link reports it (``hil.messages.measure``: float32) and the command as the
+    simulator applies it (``hil.quadrotor.measure_actuators``), so an in-process flight and a SITL
     flight over MAVLink are the same simulation.
     ``observer(t, state, u, guidance_output, controller, dt)``, if given, is called each step
     after the controller (``mavlink_bridge.flight_recording`` records a flight with it).
@@ -160,7 +161,7 @@ def fly_mission(
     for k in range(n_steps):
         # --- the main loop: state -> flight stack (guidance, controller, gate) -> plant ------
         t = k * dt
-        y = hil_codec.measure(x)  # the state as the vehicle link reports it
+        y = measure(x)  # the state as the vehicle link reports it
         if k == 1:  # the ground station arms and starts the mission (after a first state)
             for ok, why in (guidance.can_arm(False), guidance.start_mission()):
                 if not ok:
@@ -171,7 +172,7 @@ def fly_mission(
         flying = stack.flying
         if flying and math.isnan(takeoff_t):
             takeoff_t = t
-        u = hil_codec.measure_actuators(u)
+        u = measure_actuators(u)
         if observer is not None:
             observer(t, y, u, g, controller, dt)
         x = plant.step(x, u, dt)

@@ -12,13 +12,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from mavlink_bridge.hil import codec as hil_codec
+from mavlink_bridge.hil.f16 import (
+    F16_FUEL_NAME,
+    F16_N2_NAME,
+    F16_THROTTLE_NAME,
+    encode_f16_actuators,
+    f16_state_from,
+)
+from mavlink_bridge.hil.quadrotor import encode_actuators
 from uautopilot.mission.model import HomePosition
 from uautopilot.vehicles.f16 import state as S
 
 
 class QuadrotorHil:
-    """The quadrotor: the 12-state as the link decoded it; motor i = controls[i] x 100 V^2."""
+    """The quadrotor: the 12-state as the link decoded it; motor i = controls[i] x u_max_v2
+    (``hil.quadrotor``: the thesis quadrotor's 100 V^2)."""
 
     def __init__(self, home: HomePosition) -> None:
         self.home = home
@@ -27,13 +35,13 @@ class QuadrotorHil:
         return step.state
 
     def encode_actuators(self, u: np.ndarray, time_usec: int, armed: bool):
-        return hil_codec.encode_actuators(u, time_usec, armed)
+        return encode_actuators(u, time_usec, armed)
 
 
 class F16Hil:
     """JSBSim's F-16: the (23,) state from the 12-state and the step's NAMED_VALUE_FLOAT fuel,
-    throttle position and N2 (``hil_codec.f16_state_from``); aileron, elevator, rudder,
-    throttle as controls[0..3] (``hil_codec.encode_f16_actuators``).
+    throttle position and N2 (``hil.f16.f16_state_from``); aileron, elevator, rudder,
+    throttle as controls[0..3] (``hil.f16.encode_f16_actuators``).
 
     fuel_kg: the fuel on board when the simulator sends none (the mission checks need one).
     terrain_amsl_m: flat terrain altitude (None: home's), for the height above ground.
@@ -53,18 +61,18 @@ class F16Hil:
     def state_of(self, step) -> np.ndarray:
         zacc = step.sensor.zacc if step.sensor is not None else None
         named = step.named_values
-        return hil_codec.f16_state_from(
+        return f16_state_from(
             step.state,
             self.home,
-            fuel_kg=named.get(hil_codec.F16_FUEL_NAME, self.fuel_kg),
-            throttle_pos=named.get(hil_codec.F16_THROTTLE_NAME, 0.0),
-            n2_pct=named.get(hil_codec.F16_N2_NAME, 0.0),
+            fuel_kg=named.get(F16_FUEL_NAME, self.fuel_kg),
+            throttle_pos=named.get(F16_THROTTLE_NAME, 0.0),
+            n2_pct=named.get(F16_N2_NAME, 0.0),
             zacc_m_s2=zacc,
             terrain_amsl_m=self.terrain_amsl_m,
         )
 
     def encode_actuators(self, u: np.ndarray, time_usec: int, armed: bool):
-        return hil_codec.encode_f16_actuators(u, time_usec, armed)
+        return encode_f16_actuators(u, time_usec, armed)
 
 
 #: vehicle name (``uautopilot.vehicles.registry``) -> its codec class, ``cls(home)``

@@ -1,4 +1,4 @@
-"""The F-16 over the lockstep simulator link: its HIL messages (hil_codec's F-16 sections) and
+"""The F-16 over the lockstep simulator link: its HIL messages (mavlink_bridge.hil.f16) and
 the server's F16Vehicle against the in-process plant, over 127.0.0.1."""
 
 from __future__ import annotations
@@ -9,7 +9,16 @@ import threading
 import numpy as np
 import pytest
 
-from mavlink_bridge.hil import codec as hil_codec
+from mavlink_bridge.hil.f16 import (
+    F16_NAMED_VALUES,
+    decode_f16_actuators,
+    encode_f16_actuators,
+    encode_f16_state_messages,
+    f16_state_from,
+    measure_f16_actuators,
+    named_value,
+)
+from mavlink_bridge.hil.messages import decode_state, is_armed, is_lockstep
 from mavlink_bridge.link import Link
 from mavlink_bridge.sim_link import SimulatorLink
 from sim.f16 import F16InitialCondition, F16Sim
@@ -28,41 +37,39 @@ def initial():
 
 def test_actuators_carry_jsbsim_units_and_signs_and_are_clamped():
     u = np.array([0.1, -0.2, -0.05, 0.45])
-    msg = hil_codec.encode_f16_actuators(u, 12_000, armed=True)
+    msg = encode_f16_actuators(u, 12_000, armed=True)
     assert msg.controls[:4] == pytest.approx(u.tolist(), abs=1e-7)
     assert list(msg.controls[4:]) == [0.0] * 12
-    assert hil_codec.is_armed(msg) and hil_codec.is_lockstep(msg)
-    np.testing.assert_array_equal(
-        hil_codec.decode_f16_actuators(msg), hil_codec.measure_f16_actuators(u)
-    )
-    big = hil_codec.encode_f16_actuators([3.0, -2.0, 1.5, -0.3], 0, armed=False)
-    np.testing.assert_array_equal(hil_codec.decode_f16_actuators(big), [1.0, -1.0, 1.0, 0.0])
+    assert is_armed(msg) and is_lockstep(msg)
+    np.testing.assert_array_equal(decode_f16_actuators(msg), measure_f16_actuators(u))
+    big = encode_f16_actuators([3.0, -2.0, 1.5, -0.3], 0, armed=False)
+    np.testing.assert_array_equal(decode_f16_actuators(big), [1.0, -1.0, 1.0, 0.0])
     with pytest.raises(InvalidInputError, match="rudder is nan"):
-        hil_codec.encode_f16_actuators([0.0, 0.0, math.nan, 0.5], 0, armed=True)
-    bad = hil_codec.encode_f16_actuators(u, 0, armed=True)
+        encode_f16_actuators([0.0, 0.0, math.nan, 0.5], 0, armed=True)
+    bad = encode_f16_actuators(u, 0, armed=True)
     bad.controls = [0.0, math.inf, *bad.controls[2:]]
     with pytest.raises(InvalidInputError, match=r"controls\[1\] \(elevator\)"):
-        hil_codec.decode_f16_actuators(bad)
+        decode_f16_actuators(bad)
 
 
 def test_state_messages_rebuild_the_autopilots_state(initial):
     sim = F16Sim(initial)
     x0 = sim.initial_state()
     x1 = sim.step(x0, sim.trim_result.command, DT)
-    msgs = hil_codec.encode_f16_state_messages(
+    msgs = encode_f16_state_messages(
         10_000, x1, EDWARDS, tuple((x1[S.VEL] - x0[S.VEL]) / DT), gps=True
     )
     kinds = [m.get_type() for m in msgs]
     assert kinds == ["HIL_SENSOR", "HIL_GPS", "HIL_STATE_QUATERNION"] + [
         "NAMED_VALUE_FLOAT"
     ] * 3 + ["ODOMETRY"]
-    named = dict(hil_codec.named_value(m) for m in msgs[3:6])
+    named = dict(named_value(m) for m in msgs[3:6])
     assert named == pytest.approx(
         {"FUEL_KG": x1[S.FUEL], "THR_POS": x1[S.THROTTLE_POS], "N2_PCT": x1[S.N2]}, rel=1e-6
     )
     assert msgs[2].true_airspeed == round(x1[S.AIRSPEED] * 100)
-    x12 = hil_codec.decode_state(msgs[-1])
-    x = hil_codec.f16_state_from(x12, EDWARDS, fuel_kg=named["FUEL_KG"], zacc_m_s2=msgs[0].zacc)
+    x12 = decode_state(msgs[-1])
+    x = f16_state_from(x12, EDWARDS, fuel_kg=named["FUEL_KG"], zacc_m_s2=msgs[0].zacc)
     # float32 attitude and velocity: the air data to ~1e-4 of JSBSim's
     assert x[S.AIRSPEED] == pytest.approx(x1[S.AIRSPEED], abs=1e-3)
     assert x[S.ALPHA] == pytest.approx(x1[S.ALPHA], abs=1e-5)
@@ -72,7 +79,7 @@ def test_state_messages_rebuild_the_autopilots_state(initial):
     assert x[S.NZ] == pytest.approx(x1[S.NZ], abs=0.02)  # the finite-difference accelerometer
     assert x[S.MACH] == pytest.approx(x1[S.MACH], rel=0.01)  # ISA vs JSBSim's atmosphere
     with pytest.raises(InvalidInputError, match=r"\(23,\) expected"):
-        hil_codec.encode_f16_state_messages(0, x1[:12], EDWARDS)
+        encode_f16_state_messages(0, x1[:12], EDWARDS)
 
 
 def test_lockstep_f16_equals_the_in_process_plant(initial):
@@ -92,10 +99,8 @@ def test_lockstep_f16_equals_the_in_process_plant(initial):
             while k < n:
                 for r in link.recv(5.0):
                     if r.msg.get_type() == "ODOMETRY":
-                        got.append(hil_codec.decode_state(r.msg))
-                        link.send(
-                            hil_codec.encode_f16_actuators(commands[k], r.msg.time_usec, True)
-                        )
+                        got.append(decode_state(r.msg))
+                        link.send(encode_f16_actuators(commands[k], r.msg.time_usec, True))
                         k += 1
     finally:
         thread.join(10.0)
@@ -105,7 +110,7 @@ def test_lockstep_f16_equals_the_in_process_plant(initial):
     ref = F16Sim(initial)
     x = ref.initial_state()
     for k in range(n):
-        u = hil_codec.measure_f16_actuators(commands[k])
+        u = measure_f16_actuators(commands[k])
         np.testing.assert_array_equal(rec.commands[k], u)
         np.testing.assert_array_equal(rec.states[k], x)
         np.testing.assert_allclose(got[k], x[:12], atol=1e-3)
@@ -128,14 +133,14 @@ def test_the_simulator_link_hands_each_step_its_named_values(initial):
                 step = link.receive_state()
                 steps.append(step)
                 cmd = server.vehicle.plant.trim_result.command
-                link.link.send(hil_codec.encode_f16_actuators(cmd, step.time_usec, True))
+                link.link.send(encode_f16_actuators(cmd, step.time_usec, True))
     finally:
         thread.join(10.0)
         server.close()
     states = outcome["rec"].states
     for k, step in enumerate(steps):
         nv = step.named_values
-        assert set(nv) == set(hil_codec.F16_NAMED_VALUES)  # this step's three, no more
+        assert set(nv) == set(F16_NAMED_VALUES)  # this step's three, no more
         assert nv["FUEL_KG"] == pytest.approx(states[k, S.FUEL], rel=1e-7)
         assert nv["THR_POS"] == pytest.approx(states[k, S.THROTTLE_POS], rel=1e-6)
     assert steps[-1].named_values["FUEL_KG"] < steps[0].named_values["FUEL_KG"]  # it burns
