@@ -7,7 +7,6 @@ from __future__ import annotations
 import pytest
 
 from mavlink_bridge.gcs_client import VehicleError
-from sim.f16_flight import fly_f16_mission
 from tests.support.common import MISSIONS
 from uautopilot.cli.mission_files import load_mission
 from uautopilot.cli.sitl import fly_sitl
@@ -17,9 +16,8 @@ FT = 0.3048
 
 
 @pytest.fixture(scope="module")
-def box():
-    mission = load_mission(MISSIONS / "f16_edwards_box.plan")
-    return mission, fly_sitl(mission, vehicle="f16", timeout_s=240)
+def box(f16_box):
+    return f16_box, fly_sitl(f16_box, vehicle="f16", timeout_s=240)
 
 
 @pytest.mark.slow
@@ -41,9 +39,9 @@ def test_the_box_is_flown_over_mavlink_within_the_acceptance(box):
 
 
 @pytest.mark.slow
-def test_the_mavlink_flight_matches_the_in_process_one(box):
-    mission, result = box
-    local = fly_f16_mission(mission).summary
+def test_the_mavlink_flight_matches_the_in_process_one(box, f16_box_flight):
+    _, result = box
+    local = f16_box_flight.summary
     s = result.summary
     # the same navigator and autopilot on the float32 wire state: the same figures to a
     # fraction of their limits (the lockstep flight starts a few steps later, trim held)

@@ -12,28 +12,20 @@ import numpy as np
 import pytest
 
 from mavlink_bridge.tlog import TlogReader
-from sim.flight import fly_mission
-from tests.support.common import MISSIONS
-from uautopilot.cli.mission_files import load_mission
 from uautopilot.cli.sitl import fly_sitl, free_port
 
 
 @pytest.fixture(scope="module")
-def box():
-    return load_mission(MISSIONS / "box_20m.plan")
-
-
-@pytest.fixture(scope="module")
-def sitl_box(box, tmp_path_factory):
+def sitl_box(box_20m, tmp_path_factory):
     tlog = tmp_path_factory.mktemp("tlog") / "box.tlog"
-    return fly_sitl(box, tlog_path=str(tlog), timeout_s=300), tlog
+    return fly_sitl(box_20m, tlog_path=str(tlog), timeout_s=300), tlog
 
 
-def test_sitl_flies_the_same_trajectory_as_in_process(box, sitl_box):
+def test_sitl_flies_the_same_trajectory_as_in_process(box_20m, box_20m_flight, sitl_box):
     sitl, _ = sitl_box
-    local = fly_mission(box)
+    local = box_20m_flight
     assert sitl.summary.completed and local.summary.completed
-    assert sitl.summary.items_reached == local.summary.items_reached == len(box.items)
+    assert sitl.summary.items_reached == local.summary.items_reached == len(box_20m.items)
     # align both on the first step with the motors running (SITL idles before the GCS arms)
     k0 = int(np.argmax(local.commands.any(axis=1)))
     j0 = int(np.argmax(sitl.sim_record["commands"].any(axis=1)))

@@ -20,9 +20,8 @@ FT = 0.3048
 
 
 @pytest.fixture(scope="module")
-def box():
-    mission = load_mission(MISSIONS / "f16_edwards_box.plan")
-    return mission, fly_f16_mission(mission)
+def box(f16_box, f16_box_flight):
+    return f16_box, f16_box_flight
 
 
 def test_the_box_mission_is_what_the_acceptance_asks_for(box):

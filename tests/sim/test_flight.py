@@ -15,8 +15,8 @@ from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 
 @pytest.fixture(scope="module")
-def box_flight():
-    return fly_mission(load_mission(MISSIONS / "box_20m.plan"))
+def box_flight(box_20m_flight):
+    return box_20m_flight
 
 
 def _reached(result):
