@@ -35,8 +35,6 @@ simulator's record has it).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from mavlink_bridge.framing import mavlink
@@ -46,6 +44,8 @@ from mavlink_bridge.hil.messages import (
     check_time,
     check_type,
     encode_state_messages,
+    finite_values,
+    first_non_finite,
     float32_controls,
     received_controls,
     state_list,
@@ -77,14 +77,7 @@ def encode_f16_state_messages(
     HIL_STATE_QUATERNION with the true airspeed, NAMED_VALUE_FLOAT FUEL_KG / THR_POS / N2_PCT,
     and ODOMETRY last. ``state``: the (23,) ``uautopilot.vehicles.f16.state`` vector."""
     arr = state if type(state) is np.ndarray else np.asarray(state, dtype=float)
-    if arr.shape != (23,):
-        raise InvalidInputError(
-            f"state: shape {arr.shape} given, (23,) expected (uautopilot.vehicles.f16.state layout)"
-        )
-    x = arr.tolist()
-    if not math.isfinite(sum(x)):
-        bad = next(i for i, v in enumerate(x) if not math.isfinite(v))
-        raise InvalidInputError(f"state: holds NaN or Inf (first at index {bad}); cannot encode it")
+    x = finite_values(arr, 23, "state", "uautopilot.vehicles.f16.state layout")
     t = check_time(time_usec)
     out = encode_state_messages(t, arr[:12], home, accel_ned, airspeed_mps=x[12], gps=gps)
     odometry = out.pop()
@@ -125,24 +118,25 @@ def f16_state_from(
     # in the order of uautopilot.vehicles.f16.state (AIRSPEED .. THRUST follow the 12 entries)
     extra = [airspeed, alpha, beta, alt, alt - terrain, float(fuel_kg), float(throttle_pos)]
     extra += [float(n2_pct), nz, airspeed / sound, 0.0]
-    if not math.isfinite(sum(extra)):
-        bad = next(i for i, v in enumerate(extra) if not math.isfinite(v))
+    bad = first_non_finite(extra)
+    if bad is not None:
         raise InvalidInputError(f"F-16 state entry {S.STATE_NAMES[12 + bad]} is not finite")
     return np.array(s + extra)
 
 
+def _not_finite(i: int, v: float) -> str:
+    return f"F-16 command {_F16_NAMES[i]} is {v}; it must be finite"
+
+
+def _not_finite_received(i: int, v: float) -> str:
+    return (
+        f"HIL_ACTUATOR_CONTROLS.controls[{i}] ({_F16_NAMES[i]}) is {v}; F-16 commands must be "
+        "finite"
+    )
+
+
 def _f16_controls(u) -> list[float]:
-    arr = u if type(u) is np.ndarray else np.asarray(u, dtype=float)
-    if arr.shape != (4,):
-        raise InvalidInputError(
-            f"F-16 command: shape {arr.shape} given, (4,) expected (aileron, elevator, rudder, "
-            "throttle)"
-        )
-    c = arr.tolist()
-    for i, v in enumerate(c):
-        if not math.isfinite(v):
-            raise InvalidInputError(f"F-16 command {_F16_NAMES[i]} is {v}; it must be finite")
-    return c
+    return finite_values(u, 4, "F-16 command", "aileron, elevator, rudder, throttle", _not_finite)
 
 
 def encode_f16_actuators(u, time_usec: int, armed: bool):
@@ -162,15 +156,7 @@ def _clamp_f16(c) -> np.ndarray:
 def decode_f16_actuators(msg) -> np.ndarray:
     """The F-16 command (4,) from HIL_ACTUATOR_CONTROLS controls[0..3], float32, clamped to
     [-1, 1] x 3 and [0, 1]; NaN or Inf raises InvalidInputError naming the surface."""
-    check_type(msg, "HIL_ACTUATOR_CONTROLS")
-    c = msg.controls
-    for i in range(4):
-        if not math.isfinite(c[i]):
-            raise InvalidInputError(
-                f"HIL_ACTUATOR_CONTROLS.controls[{i}] ({_F16_NAMES[i]}) is {c[i]}; F-16 "
-                "commands must be finite"
-            )
-    return _clamp_f16(received_controls(msg))
+    return _clamp_f16(received_controls(msg, _not_finite_received))
 
 
 def measure_f16_actuators(u) -> np.ndarray:

@@ -144,21 +144,34 @@ _ZEROS12 = (0.0,) * 12
 # --- checks ----------------------------------------------------------------------------------
 
 
+def first_non_finite(values: list[float]) -> int | None:
+    """The index of the first NaN or Inf in ``values``, None if all are finite (one sum first:
+    the common case costs no loop)."""
+    if math.isfinite(sum(values)):
+        return None
+    return next((i for i, v in enumerate(values) if not math.isfinite(v)), None)
+
+
+def finite_values(value, n: int, name: str, layout: str, bad=None) -> list[float]:
+    """``value`` (n,) as a list of finite floats; InvalidInputError on another shape (``layout``
+    says what is expected) or a NaN/Inf (``bad(index, value)`` the message, if given)."""
+    arr = value if type(value) is np.ndarray else np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise InvalidInputError(f"{name}: shape {arr.shape} given, ({n},) expected ({layout})")
+    values = arr.tolist()
+    i = first_non_finite(values)
+    if i is not None:
+        raise InvalidInputError(
+            bad(i, values[i])
+            if bad is not None
+            else f"{name}: holds NaN or Inf (first at index {i}); cannot encode it"
+        )
+    return values
+
+
 def state_list(state, name: str = "state") -> list[float]:
     """The 12 state components as floats; InvalidInputError on a bad shape or NaN/Inf."""
-    arr = state if type(state) is np.ndarray else np.asarray(state, dtype=float)
-    if arr.shape != (12,):
-        raise InvalidInputError(
-            f"{name}: shape {arr.shape} given, (12,) expected "
-            "([x y z vx vy vz phi theta psi p q r], NED / FRD)"
-        )
-    s = arr.tolist()
-    if not math.isfinite(sum(s)):
-        bad = next(i for i, v in enumerate(s) if not math.isfinite(v))
-        raise InvalidInputError(
-            f"{name}: holds NaN or Inf (first at index {bad}); cannot encode it"
-        )
-    return s
+    return finite_values(state, 12, name, "[x y z vx vy vz phi theta psi p q r], NED / FRD")
 
 
 def check_time(time_usec) -> int:
@@ -581,11 +594,16 @@ def float32_controls(controls, what: str, values) -> tuple[float, float, float, 
         ) from exc
 
 
-def received_controls(msg) -> tuple[float, float, float, float]:
+def received_controls(msg, bad) -> tuple[float, float, float, float]:
     """controls[0..3] of a received HIL_ACTUATOR_CONTROLS as float32 values (what the wire
     carries; a message that never went over the wire gives the same): +-1e39 where a value is
-    beyond float32, for the vehicle's clamp. The caller has checked them finite."""
+    beyond float32, for the vehicle's clamp. InvalidInputError for another message type, or
+    with ``bad(i, value)`` as its message for a NaN or Inf in controls[i]."""
+    check_type(msg, "HIL_ACTUATOR_CONTROLS")
     c = msg.controls
+    for i in range(4):
+        if not math.isfinite(c[i]):
+            raise InvalidInputError(bad(i, c[i]))
     try:
         return _F4.unpack(_F4.pack(c[0], c[1], c[2], c[3]))
     except OverflowError:

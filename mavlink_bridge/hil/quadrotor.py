@@ -15,35 +15,27 @@ the same); the defaults are the thesis quadrotor's.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from mavlink_bridge.hil.messages import (
     actuator_controls_message,
     check_time,
-    check_type,
+    finite_values,
     float32_controls,
     received_controls,
 )
-from uautopilot.errors import InvalidInputError
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 U_MIN_V2 = THESIS_QUADROTOR.u_min_v2
 U_MAX_V2 = THESIS_QUADROTOR.u_max_v2  # controls[i] = u_i / U_MAX_V2
 
 
+def _not_finite(i: int, v: float) -> str:
+    return f"u_v2[{i}] is {v}; motor commands must be finite (V^2)"
+
+
 def _command_list(u_v2) -> list[float]:
-    arr = u_v2 if type(u_v2) is np.ndarray else np.asarray(u_v2, dtype=float)
-    if arr.shape != (4,):
-        raise InvalidInputError(
-            f"u_v2: shape {arr.shape} given, (4,) expected (squared motor voltages, V^2)"
-        )
-    u = arr.tolist()
-    if not math.isfinite(sum(u)):
-        bad = next(i for i, v in enumerate(u) if not math.isfinite(v))
-        raise InvalidInputError(f"u_v2[{bad}] is {u[bad]}; motor commands must be finite (V^2)")
-    return u
+    return finite_values(u_v2, 4, "u_v2", "squared motor voltages, V^2", _not_finite)
 
 
 def encode_actuators(u_v2, time_usec: int, armed: bool, *, u_max_v2: float = U_MAX_V2):
@@ -67,15 +59,14 @@ def _controls_to_u(c: tuple[float, ...], u_min_v2: float, u_max_v2: float) -> np
 def decode_actuators(msg, *, u_min_v2: float = U_MIN_V2, u_max_v2: float = U_MAX_V2) -> np.ndarray:
     """Motor commands (4,) in V^2 from HIL_ACTUATOR_CONTROLS: controls[i] * u_max clamped to
     [u_min, u_max]; NaN or Inf in controls[0..3] raises InvalidInputError naming the field."""
-    check_type(msg, "HIL_ACTUATOR_CONTROLS")
-    c = msg.controls
-    for i in range(4):
-        if not math.isfinite(c[i]):
-            raise InvalidInputError(
-                f"HIL_ACTUATOR_CONTROLS.controls[{i}] is {c[i]}; motor commands must be finite "
-                f"(0..1 = 0..{u_max_v2:g} V^2)"
-            )
-    return _controls_to_u(received_controls(msg), u_min_v2, u_max_v2)
+
+    def bad(i: int, v: float) -> str:
+        return (
+            f"HIL_ACTUATOR_CONTROLS.controls[{i}] is {v}; motor commands must be finite "
+            f"(0..1 = 0..{u_max_v2:g} V^2)"
+        )
+
+    return _controls_to_u(received_controls(msg, bad), u_min_v2, u_max_v2)
 
 
 def measure_actuators(
