@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uautopilot.atmosphere import STANDARD_GRAVITY
 from uautopilot.errors import InvalidInputError
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.f16.state import COMMAND_NAMES
@@ -31,9 +32,9 @@ LINEAR_INPUTS = COMMAND_NAMES
 LONGITUDINAL_STATES = ("airspeed", "alpha", "theta", "q", "altitude")
 LATERAL_STATES = ("beta", "phi", "p", "r")
 
-#: Standard gravity, m/s^2 (JSBSim's f16 flies in JSBSim's gravity model; this is for the
-#: autopilot's turn and load-factor relations).
-G0 = 9.80665
+#: Standard gravity, m/s^2 (uautopilot.atmosphere's; JSBSim's f16 flies in JSBSim's gravity
+#: model, this is for the autopilot's turn and load-factor relations).
+G0 = STANDARD_GRAVITY
 
 
 def _frozen(value, name: str, shape) -> np.ndarray:
