@@ -30,12 +30,14 @@ density at sea level is 1.225 and its equivalent airspeed equals the true airspe
 HIL codec's density was p / (R T): its dynamic pressure and indicated airspeed move by 1.5e-8
 and 7e-9 relative, below the float32 and cm/s resolution of the wire). Pressure, temperature
 and the speed of sound are the HIL codec's, bit for bit; the F-16 navigation had R = 287.053
-(its speed of sound moves by 2e-7 relative).
+(its speed of sound moves by 2e-7 relative) and held the 11 km density above 11 km (a
+troposphere clamped at the tropopause), where the density now falls through the stratosphere
+(at 13 km: 0.2655 instead of 0.3639 kg/m^3; the HIL codec went on cooling past 11 km).
 
 JSBSim (the F-16's plant, ``sim.f16``) has its own standard atmosphere (FGStandardAtmosphere,
 English units): sea level 2116.228 psf (101325.5 Pa) and 1.22501 kg/m^3, R = 1716.557
 ft lbf / (slug R) (287.052 J/(kg K)), and it converts geometric to geopotential altitude, so
-at 3,048 m its temperature is 268.3475 K against 268.338 K here and its speed of sound 18 ppm
+at 3,048 m its temperature is 268.3475 K against 268.338 K here and its speed of sound 16 ppm
 higher. Nothing needs the two to agree: the simulator's air data come from JSBSim, the
 autopilot's Mach over the HIL link from this model (the tests allow 1 %), and these constants
 are not fed into JSBSim.
