@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.commander import Commander
 from mavlink_bridge.gcs.endpoint import DEFAULT_GCS_URLS, GroundStationEndpoint
 from mavlink_bridge.gcs.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
@@ -43,7 +44,7 @@ from mavlink_bridge.gcs.offboard import OffboardReceiver
 from mavlink_bridge.gcs.parameters import DataLinkLossAction, ParameterTable, default_specs
 from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot, statustext
 from mavlink_bridge.hil.vehicles import CODECS
-from mavlink_bridge.link import LossModel, mavlink
+from mavlink_bridge.link import LossModel
 from mavlink_bridge.sim_link import SimulatorLink
 from mavlink_bridge.tlog import TlogWriter
 from uautopilot.errors import InvalidInputError
@@ -284,9 +285,7 @@ class AutopilotRuntime:
             mission_total=len(mission.items) if mission is not None else 0,
             mission_state=int(g.mission_state if mission is not None else MissionState.NO_MISSION),
             failsafe=self.commander.failsafe,
-            setpoint=sp
-            if isinstance(sp := g.setpoint, PositionSetpointNed)
-            else None,
+            setpoint=sp if isinstance(sp := g.setpoint, PositionSetpointNed) else None,
             attitude_target=self.stack.attitude_target(),
             alpha_deg=self.stack.alpha_deg(x),
         )

@@ -8,7 +8,7 @@ the PX4 simulator API on 4560), and in lockstep:
     link.send_actuators(u, step.time_usec, armed)
 
 State source: ODOMETRY (``source="odometry"``, the default: float32 pose and velocity, the
-precise source, ``hil_codec.measure`` reproduces it in process), or HIL_STATE_QUATERNION
+precise source, ``hil.messages.measure`` reproduces it in process), or HIL_STATE_QUATERNION
 (``source="hil_state"`` with a ``home``: for simulators that send no ODOMETRY; position
 quantised to ~1 cm). A step is complete when its state message arrives (our server sends it
 last in the step); the HIL_SENSOR / HIL_GPS / HIL_STATE_QUATERNION with the same time_usec that
@@ -33,8 +33,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mavlink_bridge.hil import codec as hil_codec
-from mavlink_bridge.link import Link, LinkClosed, LinkError, decode_frame, mavlink
+from mavlink_bridge.framing import decode_frame, mavlink
+from mavlink_bridge.hil.f16 import named_value
+from mavlink_bridge.hil.messages import (
+    decode_state,
+    decode_state_from_hil_state,
+    decode_state_payload,
+)
+from mavlink_bridge.hil.quadrotor import encode_actuators
+from mavlink_bridge.link import Link, LinkClosed, LinkError
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import HomePosition
 
@@ -93,12 +100,12 @@ class SimulatorStep:
     """One step's state from the simulator.
 
     time_usec: simulation time of the state (the stamp to answer with); state: (12,) NED / FRD
-    (``hil_codec`` layout); hil_state, sensor, gps: that step's HIL_STATE_QUATERNION,
+    (``hil.messages`` layout); hil_state, sensor, gps: that step's HIL_STATE_QUATERNION,
     HIL_SENSOR and HIL_GPS messages (None if not sent this step; HIL_GPS comes at 10 Hz),
     decoded when first read (the autopilot flies on the state alone).
     frames: the frames of that step's other messages by message id (CRC-checked).
     named: the NAMED_VALUE_FLOAT frames that came since the previous state (the simulator's
-    values of this step that no HIL message carries, e.g. the F-16's fuel; ``hil_codec``).
+    values of this step that no HIL message carries, e.g. the F-16's fuel; ``hil.f16``).
     """
 
     time_usec: int
@@ -121,7 +128,7 @@ class SimulatorStep:
     @functools.cached_property
     def named_values(self) -> dict[str, float]:
         """name -> value of this step's NAMED_VALUE_FLOAT messages (the last of a name wins)."""
-        return dict(hil_codec.named_value(decode_frame(raw)) for raw in self.named)
+        return dict(named_value(decode_frame(raw)) for raw in self.named)
 
     @functools.cached_property
     def sensor(self):
@@ -287,13 +294,13 @@ class SimulatorLink:
         try:
             state = None
             if msgid == mavlink.MAVLINK_MSG_ID_ODOMETRY:  # the common case: from the bytes
-                state = hil_codec.decode_state_payload(_payload(raw, _ODOMETRY_SIZE))
+                state = decode_state_payload(_payload(raw, _ODOMETRY_SIZE))
             if state is None:
                 msg = decode_frame(raw)
                 if msgid == mavlink.MAVLINK_MSG_ID_ODOMETRY:
-                    state = hil_codec.decode_state(msg)  # raises, naming the field
+                    state = decode_state(msg)  # raises, naming the field
                 else:
-                    state = hil_codec.decode_state_from_hil_state(msg, self.home)
+                    state = decode_state_from_hil_state(msg, self.home)
         except InvalidInputError as exc:
             raise SimulatorLinkError(
                 f"{self.name} sent an unusable state at time_usec {t}: {exc}", "bad_state"
@@ -308,8 +315,8 @@ class SimulatorLink:
 
     def send_actuators(self, u_v2, time_usec: int, armed: bool) -> None:
         """Send the quadrotor's HIL_ACTUATOR_CONTROLS (lockstep) answering the state stamped
-        ``time_usec`` (``send`` of ``hil_codec.encode_actuators``)."""
-        self.send(hil_codec.encode_actuators(u_v2, time_usec, armed))
+        ``time_usec`` (``send`` of ``hil.quadrotor.encode_actuators``)."""
+        self.send(encode_actuators(u_v2, time_usec, armed))
 
     def send(self, msg) -> None:
         """Send one message to the simulator (a vehicle codec's actuator message)."""

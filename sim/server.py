@@ -10,8 +10,9 @@ autopilot. Then, each control step k (sim time t_k = k dt, time_usec = k * dt_us
 The first state goes out right after the autopilot connects, without waiting for anything (no
 start-up deadlock). ``speed_factor=None`` runs the lockstep as fast as both sides can;
 ``speed_factor=s`` paces it so sim time runs s times wall time (still lockstep: it only adds
-sleeps). The ground truth stays here: the autopilot sees only the messages (``hil_codec``
-documents every field and the actuator mapping).
+sleeps). The ground truth stays here: the autopilot sees only the messages
+(``mavlink_bridge.hil.messages`` documents every field, ``hil.quadrotor`` and ``hil.f16`` the
+actuator mappings).
 
 An autopilot that sends no usable HIL_ACTUATOR_CONTROLS for ``timeout_s`` (wall time), or that
 closes the connection, ends the run with an ``AutopilotLinkError`` naming it. Actuator messages
@@ -27,7 +28,7 @@ messages of a state, the command of an actuator message), so the F-16 can be ser
 with its own codec; ``QuadrotorVehicle`` serves ``sim.quadrotor.QuadrotorSim`` and
 ``F16Vehicle`` serves JSBSim's F-16 (``sim.f16.F16Sim``, airborne and trimmed at time 0; its
 engine and fuel go out as NAMED_VALUE_FLOAT, its surfaces and throttle come back in
-HIL_ACTUATOR_CONTROLS: ``hil_codec``'s F-16 sections).
+HIL_ACTUATOR_CONTROLS: ``mavlink_bridge.hil.f16``).
 """
 
 from __future__ import annotations
@@ -43,8 +44,11 @@ from typing import Protocol
 
 import numpy as np
 
-from mavlink_bridge.hil import codec as hil_codec
-from mavlink_bridge.link import Link, LinkClosed, LinkError, mavlink
+from mavlink_bridge.framing import mavlink
+from mavlink_bridge.hil.f16 import decode_f16_actuators, encode_f16_state_messages
+from mavlink_bridge.hil.messages import GPS_RATE_HZ, encode_state_messages, is_armed, is_lockstep
+from mavlink_bridge.hil.quadrotor import decode_actuators
+from mavlink_bridge.link import Link, LinkClosed, LinkError
 from sim.f16 import F16InitialCondition, F16Sim
 from sim.quadrotor import QuadrotorSim
 from uautopilot.errors import InvalidInputError
@@ -61,7 +65,7 @@ DEFAULT_DT_S = 0.004  # 250 Hz control
 DEFAULT_SUBSTEPS = 4  # 1 kHz physics
 DEFAULT_TIMEOUT_S = 2.0
 
-_GPS_PERIOD_USEC = round(1e6 / hil_codec.GPS_RATE_HZ)
+_GPS_PERIOD_USEC = round(1e6 / GPS_RATE_HZ)
 
 
 class AutopilotLinkError(ConnectionError):
@@ -163,12 +167,12 @@ class QuadrotorVehicle:
         airspeed = None  # still air: the ground speed
         if self.plant.wind is not None:
             airspeed = float(math.dist(state[3:6], self.plant.wind_ned_mps[0]))
-        return hil_codec.encode_state_messages(
+        return encode_state_messages(
             time_usec, state, self.home, accel, gravity_m_s2=self._g, airspeed_mps=airspeed, gps=gps
         )
 
     def command_from(self, msg) -> np.ndarray:
-        return hil_codec.decode_actuators(msg)
+        return decode_actuators(msg)
 
 
 class F16Vehicle:
@@ -210,10 +214,10 @@ class F16Vehicle:
             vx, vy, vz = state[3:6].tolist()
             px, py, pz = previous[3:6].tolist()
             accel = ((vx - px) / dt, (vy - py) / dt, (vz - pz) / dt)
-        return hil_codec.encode_f16_state_messages(time_usec, state, self.home, accel, gps=gps)
+        return encode_f16_state_messages(time_usec, state, self.home, accel, gps=gps)
 
     def command_from(self, msg) -> np.ndarray:
-        return hil_codec.decode_f16_actuators(msg)
+        return decode_f16_actuators(msg)
 
 
 @dataclass(frozen=True)
@@ -442,7 +446,7 @@ class SimulatorServer:
                 msg = r.msg
                 if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
                     continue
-                if not hil_codec.is_lockstep(msg):
+                if not is_lockstep(msg):
                     self.ignored_not_lockstep += 1
                     continue
                 if msg.time_usec < t_usec:
@@ -457,7 +461,7 @@ class SimulatorServer:
                         "bad_command",
                         t_usec * 1e-6,
                     ) from exc
-                return u, hil_codec.is_armed(msg)
+                return u, is_armed(msg)
 
     def _timeout_message(self, t_usec: int) -> str:
         text = (

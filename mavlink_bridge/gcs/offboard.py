@@ -24,7 +24,7 @@ Frames:
     SET_POSITION_TARGET_GLOBAL_INT: MAV_FRAME_GLOBAL_INT (5, alt AMSL) and
     MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (6, alt above home), and their non-INT twins 0 and 3
     (the position is an integer in this message anyway); converted to NED with the home
-    position through pymap3d (``uautopilot.mission.model.geodetic_to_ned``); velocities are NED.
+    position through pymap3d (``uautopilot.geodesy.geodetic_to_ned``); velocities are NED.
     Latitude and longitude are used or ignored together.
 
 How a setpoint becomes a ``PositionSetpointNed`` each step (the controller tracks a position
@@ -51,7 +51,9 @@ import numpy as np
 from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.telemetry import statustext
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission.model import HomePosition, geodetic_to_ned
+from uautopilot.frames import wrap_angle
+from uautopilot.geodesy import geodetic_to_ned
+from uautopilot.mission.model import HomePosition
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 COM_OF_LOSS_T_S = 1.0  # PX4's default offboard loss timeout
@@ -112,10 +114,6 @@ def _check_finite(name_values) -> None:
     for name, value in name_values:
         if value is not None and not math.isfinite(value):
             raise SetpointRejected(f"offboard setpoint: {name} is {value}; give a finite number")
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class OffboardReceiver:
@@ -395,16 +393,16 @@ class OffboardReceiver:
     def _yaw(self, t: OffboardTarget, yaw: float, dt: float) -> float | None:
         if t.yaw_rad is not None:
             self._yaw_kind = "yaw"
-            self._yaw_ref = _wrap(t.yaw_rad)
+            self._yaw_ref = wrap_angle(t.yaw_rad)
             return self._yaw_ref
         if t.yaw_rate_rad_s is not None:
             if self._yaw_kind != "rate" or self._yaw_ref is None:
                 self._yaw_ref = yaw
             self._yaw_kind = "rate"
             ref = self._yaw_ref + t.yaw_rate_rad_s * dt
-            lead = _wrap(ref - yaw)
+            lead = wrap_angle(ref - yaw)
             lead = min(self.yaw_leash_rad, max(-self.yaw_leash_rad, lead))
-            self._yaw_ref = _wrap(yaw + lead)
+            self._yaw_ref = wrap_angle(yaw + lead)
             return self._yaw_ref
         self._yaw_kind = None
         return None

@@ -49,6 +49,7 @@ from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs import modes
 from mavlink_bridge.gcs.modes import FlightMode
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import euler_to_quaternion
 from uautopilot.geodesy import local_to_geodetic
 from uautopilot.mission.model import HomePosition
 from uautopilot.validate import finite_array
@@ -270,20 +271,6 @@ def _cdeg_0_35999(angle_rad: float) -> int:
 
 def _deg_e7(angle_deg: float) -> int:
     return round(angle_deg * 1e7)
-
-
-def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """(w, x, y, z) of the ZYX Euler angles (body -> NED), w >= 0."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    q = (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
-    return q if q[0] >= 0 else (-q[0], -q[1], -q[2], -q[3])
 
 
 # --- STATUSTEXT --------------------------------------------------------------------------------

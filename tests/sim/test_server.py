@@ -12,8 +12,15 @@ import time
 import numpy as np
 import pytest
 
-from mavlink_bridge.hil import codec as hil_codec
-from mavlink_bridge.link import Link, decode_frame, mavlink
+from mavlink_bridge.framing import decode_frame, mavlink
+from mavlink_bridge.hil.messages import (
+    SENSOR_FIELDS_ALL,
+    encode_odometry,
+    encode_state_messages,
+    measure,
+)
+from mavlink_bridge.hil.quadrotor import encode_actuators, measure_actuators
+from mavlink_bridge.link import Link
 from mavlink_bridge.sim_link import _STEP_IDS, SimulatorLink, SimulatorLinkError, _peek
 from sim import server as sim_server
 from sim.quadrotor import QuadrotorSim
@@ -75,7 +82,7 @@ def test_lockstep_ground_then_takeoff_equals_the_in_process_plant_bit_for_bit():
     np.testing.assert_array_equal(rec.time_usec, np.arange(501) * 4000)
     assert [s.time_usec for s in received] + [final.time_usec] == list(range(0, 501 * 4000, 4000))
     # the plant saw the commands through the float32 wire, as measure_actuators says
-    expected_u = np.array([hil_codec.measure_actuators(u) for u in commands])
+    expected_u = np.array([measure_actuators(u) for u in commands])
     assert rec.commands.tobytes() == expected_u.tobytes()
     assert rec.armed.all()
     # the same plant in process, with the same commands: bit for bit
@@ -88,7 +95,7 @@ def test_lockstep_ground_then_takeoff_equals_the_in_process_plant_bit_for_bit():
     assert rec.states.tobytes() == np.array(reference).tobytes()
     # the autopilot received exactly measure(ground truth)
     for step, truth in zip([*received, final], rec.states, strict=True):
-        assert step.state.tobytes() == hil_codec.measure(truth).tobytes()
+        assert step.state.tobytes() == measure(truth).tobytes()
     # on the ground at zero command; up under 60 V^2: net a = 4 * 60 k cm / m - g = 4.59 m/s^2
     # against the linear drag kd/m = 0.5 /s: z(t) = -(a/k) (t - (1 - exp(-k t)) / k), t = 1.2 s
     assert np.all(rec.states[:201, 2] == 0.0) and np.all(rec.states[:201, 3:] == 0.0)
@@ -103,7 +110,7 @@ def test_first_state_arrives_before_any_actuator_message():
         with SimulatorLink(f"tcp:127.0.0.1:{port}", timeout_s=2.0) as link:
             step = link.receive_state()
             assert step.time_usec == 0
-            assert step.state.tobytes() == hil_codec.measure(np.zeros(12)).tobytes()
+            assert step.state.tobytes() == measure(np.zeros(12)).tobytes()
             assert step.sensor is not None and step.hil_state is not None
             assert step.gps is not None  # GPS at t = 0
             assert step.sensor.zacc == pytest.approx(-9.81, rel=1e-6)  # at rest on the ground
@@ -122,7 +129,7 @@ def test_gps_at_10_hz_and_sensor_every_step():
     assert gps_times == [0, 100000, 200000]  # every 25 steps of 4 ms
     assert all(s.sensor is not None and s.sensor.time_usec == s.time_usec for s in steps)
     assert all(s.hil_state is not None and s.hil_state.time_usec == s.time_usec for s in steps)
-    assert all(s.sensor.fields_updated == hil_codec.SENSOR_FIELDS_ALL for s in steps)
+    assert all(s.sensor.fields_updated == SENSOR_FIELDS_ALL for s in steps)
 
 
 def test_silent_autopilot_is_named_after_the_timeout():
@@ -132,7 +139,7 @@ def test_silent_autopilot_is_named_after_the_timeout():
         try:
             step = link.receive_state()
             # an actuator message without the LOCKSTEP flag does not answer the step
-            msg = hil_codec.encode_actuators(np.zeros(4), step.time_usec, armed=False)
+            msg = encode_actuators(np.zeros(4), step.time_usec, armed=False)
             msg.flags = 0
             link.link.send(msg)
             sent_at = time.monotonic()
@@ -189,7 +196,7 @@ def test_stopped_simulator_is_named_by_the_link():
         with SimulatorLink(f"tcp:127.0.0.1:{port}", timeout_s=5.0) as link:
             assert fake.accept(2.0)
             for t in (0, 4000):
-                fake.send(hil_codec.encode_odometry(t, np.zeros(12)))
+                fake.send(encode_odometry(t, np.zeros(12)))
             fake.close()
             assert [link.receive_state().time_usec for _ in range(2)] == [0, 4000]
             start = time.monotonic()
@@ -209,7 +216,7 @@ def test_step_stamps_are_read_from_the_frames_as_decoding_would():
     rng = np.random.default_rng(3)
     for t in (0, 1, 255, 4000, 2**32 + 5, 2**63 + 17):
         x = rng.normal(0.0, 5.0, 12)
-        msgs = hil_codec.encode_state_messages(t, x, home, gps=True)
+        msgs = encode_state_messages(t, x, home, gps=True)
         msgs.append(mavlink.MAVLink_hil_sensor_message(t, *([0.0] * 13), 0, 0))  # zeros
         for msg in msgs:
             for v1 in (False, True):
@@ -233,7 +240,7 @@ def test_duplicate_and_stale_states_are_ignored():
             assert fake.accept(2.0)
             x = np.zeros(12)
             for t in (0, 0, 4000, 0, 8000):
-                fake.send(hil_codec.encode_odometry(t, x))
+                fake.send(encode_odometry(t, x))
             assert [link.receive_state().time_usec for _ in range(3)] == [0, 4000, 8000]
             assert link.ignored_duplicates == 2
 

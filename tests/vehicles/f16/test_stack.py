@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavlink_bridge.hil import codec as hil_codec
-from mavlink_bridge.link import mavlink
+from mavlink_bridge.framing import mavlink
+from mavlink_bridge.hil.f16 import f16_state_from
+from mavlink_bridge.hil.messages import measure
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
 from sim.f16 import F16InitialCondition, F16Sim, linearise_trim
 from uautopilot.cli.mission_files import load_mission
@@ -48,7 +49,7 @@ def sim(box):
 
 def _seen(x, home):
     """The autopilot's state for the simulator's ``x`` through the wire (ODOMETRY)."""
-    return hil_codec.f16_state_from(hil_codec.measure(x[:12]), home, fuel_kg=float(x[S.FUEL]))
+    return f16_state_from(measure(x[:12]), home, fuel_kg=float(x[S.FUEL]))
 
 
 def _far(box) -> Mission:
