@@ -139,7 +139,7 @@ class AutopilotRuntime:
             navigator=cfg.navigator,
             linearise=cfg.linearise,
         )
-        self.hil = CODECS[spec.name](cfg.home)
+        self.hil = CODECS[spec.name](cfg.home, params=cfg.controller_params)
         self.missions = MissionProtocol(home=cfg.home, validator=self.stack.validate)
         self.params = ParameterTable(default_specs(cfg.navigator, CascadeGains(dt=self.dt)))
         self.telemetry = Telemetry(vehicle_type=spec.mav_type)
@@ -281,6 +281,7 @@ class AutopilotRuntime:
             mode=self.commander.mode,
             landed_state=int(g.landed_state),
             u_v2=self.stack.telemetry_command(u),
+            u_max_v2=self.stack.telemetry_max,
             mission_current=self.missions.to_wire_seq(seq) if seq is not None else 0,
             mission_total=len(mission.items) if mission is not None else 0,
             mission_state=int(g.mission_state if mission is not None else MissionState.NO_MISSION),

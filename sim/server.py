@@ -172,7 +172,8 @@ class QuadrotorVehicle:
         )
 
     def command_from(self, msg) -> np.ndarray:
-        return decode_actuators(msg)
+        p = self.plant.params  # the motor range the autopilot's codec scales by
+        return decode_actuators(msg, u_min_v2=p.u_min_v2, u_max_v2=p.u_max_v2)
 
 
 class F16Vehicle:

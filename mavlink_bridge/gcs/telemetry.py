@@ -53,6 +53,7 @@ from uautopilot.frames import euler_to_quaternion
 from uautopilot.geodesy import local_to_geodetic
 from uautopilot.mission.model import HomePosition
 from uautopilot.validate import finite_array
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 UINT16_MAX = 0xFFFF
@@ -146,7 +147,7 @@ class VehicleSnapshot:
     mode: FlightMode
     landed_state: LandedState
     u_v2: np.ndarray
-    u_max_v2: float = 100.0
+    u_max_v2: float = THESIS_QUADROTOR.u_max_v2  # the top of u_v2's range (the vehicle's)
     mission_current: int = 0
     mission_total: int = 0
     mission_state: MissionState = MissionState.NO_MISSION

@@ -22,20 +22,22 @@ from mavlink_bridge.hil.f16 import (
 from mavlink_bridge.hil.quadrotor import encode_actuators
 from uautopilot.mission.model import HomePosition
 from uautopilot.vehicles.f16 import state as S
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 
 
 class QuadrotorHil:
     """The quadrotor: the 12-state as the link decoded it; motor i = controls[i] x u_max_v2
-    (``hil.quadrotor``: the thesis quadrotor's 100 V^2)."""
+    (``hil.quadrotor``), u_max_v2 the vehicle's (``params``; the thesis quadrotor's 100 V^2)."""
 
-    def __init__(self, home: HomePosition) -> None:
+    def __init__(self, home: HomePosition, *, params: QuadrotorParams | None = None) -> None:
         self.home = home
+        self.params = params if params is not None else THESIS_QUADROTOR
 
     def state_of(self, step) -> np.ndarray:
         return step.state
 
     def encode_actuators(self, u: np.ndarray, time_usec: int, armed: bool):
-        return encode_actuators(u, time_usec, armed)
+        return encode_actuators(u, time_usec, armed, u_max_v2=self.params.u_max_v2)
 
 
 class F16Hil:
@@ -51,6 +53,7 @@ class F16Hil:
         self,
         home: HomePosition,
         *,
+        params=None,  # the quadrotor's; nothing of it applies to the F-16
         fuel_kg: float = S.DEFAULT_FUEL_KG,
         terrain_amsl_m: float | None = None,
     ) -> None:
@@ -75,5 +78,5 @@ class F16Hil:
         return encode_f16_actuators(u, time_usec, armed)
 
 
-#: vehicle name (``uautopilot.vehicles.registry``) -> its codec class, ``cls(home)``
+#: vehicle name (``uautopilot.vehicles.registry``) -> its codec class, ``cls(home, params=)``
 CODECS = {"quadrotor": QuadrotorHil, "f16": F16Hil}

@@ -81,6 +81,7 @@ class FlightStack(Protocol):
     """A vehicle's guidance, controller and safety gate (module docstring)."""
 
     n_command: int
+    telemetry_max: float  # the top of telemetry_command's range
     guidance: VehicleGuidance
     validate: Callable[[Mission], None] | None
 

@@ -305,6 +305,9 @@ class F16Stack:
         """The autopilot flew the last step (engaged)."""
         return self._engaged
 
+    #: the top of ``telemetry_command``'s range: throttle in percent
+    telemetry_max = 100.0
+
     def telemetry_command(self, u: np.ndarray) -> np.ndarray:
         """The four 'motor' values of the telemetry snapshot: the throttle (0..100 %) on each,
         so VFR_HUD's throttle is the F-16's."""

@@ -179,6 +179,11 @@ class QuadrotorStack:
     def telemetry_command(self, u: np.ndarray) -> np.ndarray:
         return u
 
+    @property
+    def telemetry_max(self) -> float:
+        """The top of ``telemetry_command``'s range: the motors' u_max_v2."""
+        return self.params.u_max_v2
+
     def attitude_target(self):
         """For ATTITUDE_TARGET: the cascade's last desired attitude and rates, or None when
         not flying (or flying another controller)."""
