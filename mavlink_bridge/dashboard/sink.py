@@ -44,7 +44,8 @@ Entity paths (``vehicle_time`` timeline unless static; the names are in ``paths`
                                    it, SERVO_OUTPUT_RAW mapped (pwm - 1000) / 1000 * u_max
                                    (uautopilot's 1000 + 10 u us; for another vehicle this is
                                    a percentage of the PWM range, and a warning says so)
-``plots/motors/limit_min``, ``limit_max``  the 0 and u_max (100) V^2 limits
+``plots/motors/limit_min``, ``limit_max``  the motor limits, V^2 (``DashboardOptions``: the
+                                   thesis vehicle's u_min_v2 = 0 and u_max_v2 = 100)
 ``plots/motors/saturated``         1 while armed with a motor at a limit, else 0
 ``plots/flight/airspeed``, ``groundspeed`` (m/s), ``altitude_amsl`` (m), ``climb`` (m/s),
 ``throttle_pct``                   VFR_HUD
@@ -93,6 +94,7 @@ from mavlink_bridge.dashboard.paths import (
     rate_path,
 )
 from uautopilot.errors import InvalidInputError
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 _KINDS = ("actual", "desired", "setpoint")
 _KIND_COLORS = {"actual": [70, 140, 255], "desired": [255, 150, 40], "setpoint": [255, 150, 40]}
@@ -287,7 +289,7 @@ def _log_body(rec: rr.RecordingStream, body: ch.Body, options: DashboardOptions)
         return (BODY,)
     if not body.arms:
         return ()  # axes only
-    arm = 0.25 * scale
+    arm = THESIS_QUADROTOR.arm_length_m * scale
     strips, colors, rotors = multirotor_model(body.arms, arm)
     rec.log(BODY, rr.LineStrips3D(strips, colors=colors, radii=0.015 * scale), static=True)
     rec.log(
@@ -296,10 +298,10 @@ def _log_body(rec: rr.RecordingStream, body: ch.Body, options: DashboardOptions)
     return (ROTORS, BODY)
 
 
-def _style_motors(cols: Columns, u_max: float) -> None:
+def _style_motors(cols: Columns, u_min: float, u_max: float) -> None:
     """The limit and saturation series' names and colours."""
     grey = [150, 150, 150]
-    cols.style(LIMIT_MIN, rr.SeriesLines(names="0 V^2", colors=grey))
+    cols.style(LIMIT_MIN, rr.SeriesLines(names=f"{u_min:g} V^2", colors=grey))
     cols.style(LIMIT_MAX, rr.SeriesLines(names=f"{u_max:g} V^2", colors=grey))
     cols.style(
         SATURATED,
@@ -402,13 +404,13 @@ class DashboardSink:
         self._append(SETPOINT, "point", c.t_us, c.ned)
 
     def _motors(self, c: ch.Motors) -> None:
-        u_max = self.options.u_max_v2
+        u_min, u_max = self.options.u_min_v2, self.options.u_max_v2
         if LIMIT_MIN not in self._cols.styled:
-            _style_motors(self._cols, u_max)
+            _style_motors(self._cols, u_min, u_max)
         t = c.t_us
         for path, value in zip(MOTORS, c.values, strict=True):
             self._scalar(path, t, value)
-        self._scalar(LIMIT_MIN, t, 0.0)
+        self._scalar(LIMIT_MIN, t, u_min)
         self._scalar(LIMIT_MAX, t, u_max)
         self._scalar(SATURATED, t, 1.0 if c.saturated else 0.0)
 

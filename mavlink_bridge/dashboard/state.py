@@ -44,8 +44,8 @@ stream without LOCAL_POSITION_NED gets its positions from GLOBAL_POSITION_INT.
 Motors. ACTUATOR_OUTPUT_STATUS.actuator[0..3] (uautopilot sends the raw squared voltages
 there); without it (or with values outside 0..u_max), SERVO_OUTPUT_RAW mapped
 (pwm - 1000) / 1000 * u_max (uautopilot's 1000 + 10 u us; for another vehicle a percentage of
-the PWM range, and a warning says so). Saturated: armed with a motor at a limit (0 or
-``DashboardOptions.u_max_v2``).
+the PWM range, and a warning says so). Saturated: armed with a motor at a limit
+(``DashboardOptions.u_min_v2`` / ``u_max_v2``).
 
 Events. The vehicle found, mode changes, arming, failsafe (MAV_STATE CRITICAL/EMERGENCY),
 COMMAND_ACK, mission upload/download, MISSION_CURRENT changes, MISSION_ITEM_REACHED,
@@ -433,7 +433,7 @@ class _Motors:
 
     def __init__(self, journal: Journal, options: DashboardOptions, vehicle: _Vehicle):
         self._j = journal
-        self._u_max = options.u_max_v2
+        self._u_min, self._u_max = options.u_min_v2, options.u_max_v2
         self._vehicle = vehicle
         self._source: str | None = None  # "actuator" | "servo"
         self._servo_pending: list[tuple[int, list[float]]] = []
@@ -445,7 +445,7 @@ class _Motors:
         return self._source is None and bool(self._servo_pending)
 
     def _motors(self, t_us: int, values: list[float]) -> None:
-        at_limit = any(v <= 0.0 or v >= self._u_max for v in values)
+        at_limit = any(v <= self._u_min or v >= self._u_max for v in values)
         saturated = bool(self._vehicle.armed) and at_limit
         self._j.out.append(c.Motors(t_us, values, saturated))
 

@@ -1,0 +1,122 @@
+"""The dashboard's parts: the state is pure (messages in, change records out, no rerun), the sink
+logs those records, and the motor limits it draws are the vehicle's parameters."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import mavlink_bridge.dashboard.changes as ch
+from mavlink_bridge import dashboard as d
+from mavlink_bridge.dashboard import mission, sink, state
+from mavlink_bridge.framing import decode_frame, mavlink
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
+
+PX4_MISSION_MODE = (4 << 16) | (4 << 24)  # AUTO/MISSION
+
+
+def decoded(msg, system: int = 1, component: int = 1):
+    return decode_frame(msg.pack(mavlink.MAVLink(None, system, component)))
+
+
+def heartbeat(armed: bool = False, vtype: int = mavlink.MAV_TYPE_QUADROTOR):
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+        mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
+    )
+    return decoded(
+        mavlink.MAVLink_heartbeat_message(
+            vtype, mavlink.MAV_AUTOPILOT_PX4, base, PX4_MISSION_MODE, 4, 3
+        )
+    )
+
+
+def actuators(t_s: float, u: float):
+    return decoded(mavlink.MAVLink_actuator_output_status_message(round(t_s * 1e6), 4, [u] * 32))
+
+
+def test_the_state_is_pure_and_returns_what_each_message_changed():
+    for module in (state, ch, mission):
+        assert not any(name.startswith("rerun") for name in _imported(module)), module.__name__
+    st = state.DashboardState()
+    hb = st.handle(heartbeat(armed=True), 0.0)
+    assert [type(c) for c in hb] == [ch.Event, ch.Body]
+    assert hb[0].text.startswith("vehicle: system 1, MAV_TYPE_QUADROTOR")
+    assert hb[1] == ch.Body(fixed_wing=False, arms=4)
+    roll = 0.5  # exact in float32
+    att = decoded(mavlink.MAVLink_attitude_message(1000, roll, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert st.handle(att, 0.0) == [ch.Attitude(1_000_000, (roll, 0.0, 0.0), (0.0, 0.0, 0.0))]
+    pos = decoded(mavlink.MAVLink_local_position_ned_message(1000, 1.0, 2.0, -3.0, 0, 0, 0))
+    position, pose = st.handle(pos, 0.0)
+    assert position == ch.Position(1_000_000, (1.0, 2.0, -3.0), None)
+    assert pose.t_us == 1_000_000 and pose.position == (1.0, 2.0, -3.0)
+    np.testing.assert_allclose(pose.xyzw, [math.sin(roll / 2), 0.0, 0.0, math.cos(roll / 2)])
+    assert st.handle(actuators(1.0, 100.0), 0.0) == [ch.Motors(1_000_000, [100.0] * 4, True)]
+    (lost,) = st.check_link(10.0)
+    assert lost == ch.Event(1_000_000, "link lost: no HEARTBEAT for 10.0 s of wall time", ch.ERROR)
+    assert st.handle(decoded(mavlink.MAVLink_attitude_message(0, 0, 0, 0, 0, 0, 0), 2), 0) == []
+    assert st.others == {2}
+    lacks = st.missing()
+    assert ch.NO_HOME in lacks and ch.NO_MOTORS not in lacks
+
+
+def _imported(module) -> set[str]:
+    import ast
+    from pathlib import Path
+
+    names = set()
+    for node in ast.walk(ast.parse(Path(module.__file__).read_text())):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            names.add(node.module or "")
+    return names
+
+
+def test_the_sink_knows_the_entities_of_everything_the_state_can_lack():
+    lacks = {v for v in vars(ch).values() if isinstance(v, ch.Lack)}
+    assert set(sink.LACKING) == lacks
+    assert all(sink.LACKING[lack] for lack in lacks)
+
+
+def test_motor_limits_are_the_vehicle_parameters_unless_given(tmp_path):
+    options = d.DashboardOptions()
+    assert (options.u_min_v2, options.u_max_v2) == (
+        THESIS_QUADROTOR.u_min_v2,
+        THESIS_QUADROTOR.u_max_v2,
+    )
+    data = {}
+    for name, opts in (("default", None), ("given", d.DashboardOptions(u_min_v2=10, u_max_v2=80))):
+        path = tmp_path / f"{name}.rrd"
+        rec = d.new_recording(recording_id=name)
+        rec.save(str(path))
+        dash = d.Dashboard(rec, opts)
+        dash.handle(heartbeat(armed=True), 0.0)
+        for k, u in enumerate((10.0, 40.0, 80.0)):
+            dash.handle(actuators(0.1 * k, u), 0.1 * k)
+        dash.finish()
+        rec.flush()
+        rec.disconnect()
+        data[name] = d.read_recording(path)
+
+    def values(name: str, entity: str) -> list[float]:
+        return [v[0] for _, v in data[name][entity].rows("Scalars:scalars")]
+
+    assert set(values("default", d.LIMIT_MIN)) == {THESIS_QUADROTOR.u_min_v2}
+    assert set(values("default", d.LIMIT_MAX)) == {THESIS_QUADROTOR.u_max_v2}
+    assert values("default", d.SATURATED) == [0.0, 0.0, 0.0]
+    assert set(values("given", d.LIMIT_MIN)) == {10.0}
+    assert set(values("given", d.LIMIT_MAX)) == {80.0}
+    assert values("given", d.SATURATED) == [1.0, 0.0, 1.0]  # armed, at 10 and at 80
+    names = data["given"][d.LIMIT_MAX].rows("SeriesLines:names")
+    assert [v for _, v in names] == [["80 V^2"]]
+
+
+def test_motor_limit_options_are_checked():
+    with pytest.raises(ValueError, match="u_min_v2"):
+        d.DashboardOptions(u_min_v2=100.0)
+    with pytest.raises(ValueError, match="u_min_v2"):
+        d.DashboardOptions(u_min_v2=-1.0)
+    with pytest.raises(ValueError, match="u_max_v2"):
+        d.DashboardOptions(u_max_v2=0.0)
