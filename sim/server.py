@@ -54,8 +54,9 @@ from sim.quadrotor import QuadrotorSim
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import DEFAULT_HOME, HomePosition, parse_home
 from uautopilot.validate import argparse_type
+from uautopilot.vehicles import registry
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
-from uautopilot.vehicles.registry import DEFAULT, NAMES, VEHICLES, vehicle
+from uautopilot.vehicles.registry import DEFAULT, NAMES, vehicle
 
 SIMULATOR_SYSTEM_ID = 1
 SIMULATOR_COMPONENT_ID = mavlink.MAV_COMP_ID_IMU  # 200
@@ -530,24 +531,19 @@ def build_parser() -> argparse.ArgumentParser:
         choices=NAMES,
         default=DEFAULT,
         help="the vehicle to simulate (the quadrotor starts on the ground at home, the F-16 "
-        "trimmed in level flight over home): "
-        + "; ".join(f"{v.name}: {v.description}" for v in VEHICLES.values()),
+        "trimmed in level flight over home): " + registry.describe(),
     )
     p.add_argument(
         "--rate-hz",
         type=float,
         default=None,
-        help="control rate (the vehicle's: "
-        + ", ".join(f"{v.name} {v.control_hz:g} Hz" for v in VEHICLES.values())
-        + ")",
+        help=f"control rate (the vehicle's: {registry.rates('control_hz')})",
     )
     p.add_argument(
         "--physics-hz",
         type=float,
         default=None,
-        help="physics rate (the vehicle's: "
-        + ", ".join(f"{v.name} {v.physics_hz:g} Hz" for v in VEHICLES.values())
-        + ")",
+        help=f"physics rate (the vehicle's: {registry.rates('physics_hz')})",
     )
     p.add_argument(
         "--height", type=float, default=3048.0, help="F-16: start height above home, m (3048)"

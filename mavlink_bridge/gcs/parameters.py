@@ -3,7 +3,8 @@
 Parameters are data: a tuple of frozen ``ParamSpec`` (name of at most 16 characters, MAVLink
 type, default, range, unit, description). ``default_specs(navigator, gains)`` builds the
 table from the ``NavigatorParams`` and ``CascadeGains`` the runtime flies with, so the defaults
-live once, in those dataclasses; ``to_navigator_params`` / ``to_cascade_gains`` map the table's
+live once, in those dataclasses; ``to_navigator_params`` / ``to_cascade_gains``
+(``uautopilot.vehicles.quadrotor.stack``, the stack's tunables by name) map the table's
 values back onto them. The runtime rebuilds the navigator parameters and the controller when
 ``ParameterTable.version`` changes (``take_changes`` says which names), so a change takes
 effect in flight.
@@ -39,7 +40,7 @@ import math
 import re
 import struct
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from enum import IntEnum
 
 from mavlink_bridge.framing import mavlink
@@ -47,6 +48,7 @@ from mavlink_bridge.gcs.mission_protocol import addressed_to, sender_of, statust
 from uautopilot.errors import DesignError, InvalidInputError
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
 from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
+from uautopilot.vehicles.quadrotor.stack import to_cascade_gains, to_navigator_params
 
 PARAM_ID_LEN = 16
 _NAME_RE = re.compile(r"[A-Z][A-Z0-9_]{0,15}")
@@ -233,45 +235,6 @@ def default_specs(
         _spec("NAV_DLL_ACT", f, DataLinkLossAction.RETURN, 0, 3, "",
               "Link-loss action: 0 disabled, 1 hold, 2 return, 3 land (PX4 numbering)"),
     )  # fmt: skip
-
-
-def to_navigator_params(values: ParamValues, base: NavigatorParams) -> NavigatorParams:
-    """``base`` with the table's mission and navigator parameters (SI units)."""
-    return replace(
-        base,
-        takeoff_alt_m=values["MIS_TAKEOFF_ALT"],
-        acceptance_radius_m=values["NAV_ACC_RAD"],
-        alt_acceptance_m=values["NAV_MC_ALT_RAD"],
-        cruise_speed_m_s=values["MPC_XY_CRUISE"],
-        max_speed_xy_m_s=values["MPC_XY_VEL_MAX"],
-        max_climb_speed_m_s=values["MPC_Z_VEL_MAX_UP"],
-        max_descent_speed_m_s=values["MPC_Z_VEL_MAX_DN"],
-        accel_xy_m_s2=values["MPC_ACC_HOR"],
-        land_speed_m_s=values["MPC_LAND_SPEED"],
-        land_alt1_m=values["MPC_LAND_ALT1"],
-        land_alt2_m=values["MPC_LAND_ALT2"],
-        yaw_rate_max_rad_s=math.radians(values["MPC_YAWRAUTO_MAX"]),
-        rtl_alt_m=values["RTL_RETURN_ALT"],
-    )
-
-
-def to_cascade_gains(values: ParamValues, base: CascadeGains) -> CascadeGains:
-    """``base`` (its dt kept) with the table's controller weights and limits (SI units)."""
-    return replace(
-        base,
-        q_xy=(values["UAP_Q_XY_INT"], values["UAP_Q_XY_POS"], values["UAP_Q_XY_VEL"]),
-        r_xy=values["UAP_R_XY"],
-        q_z=(values["UAP_Q_Z_INT"], values["UAP_Q_Z_POS"], values["UAP_Q_Z_VEL"]),
-        r_z=values["UAP_R_Z"],
-        q_att=(values["UAP_Q_ATT"], values["UAP_Q_ATT_RATE"]),
-        r_att=values["UAP_R_ATT"],
-        q_yaw=(values["UAP_Q_YAW"], values["UAP_Q_YAW_RATE"]),
-        r_yaw=values["UAP_R_YAW"],
-        tilt_max_rad=math.radians(values["MPC_TILTMAX_AIR"]),
-        min_up_accel_m_s2=values["UAP_MIN_UP_ACC"],
-        integral_limit_m_s=values["UAP_INT_LIM"],
-        max_accel_xy_m_s2=values["UAP_ACC_XY_MAX"],
-    )
 
 
 @functools.lru_cache(maxsize=16)

@@ -20,7 +20,8 @@ from mavlink_bridge.sim_link import SimulatorLinkError
 from uautopilot.errors import UAutopilotError
 from uautopilot.mission.model import DEFAULT_HOME, parse_home
 from uautopilot.validate import argparse_type
-from uautopilot.vehicles.registry import DEFAULT, NAMES, VEHICLES, vehicle
+from uautopilot.vehicles import registry
+from uautopilot.vehicles.registry import DEFAULT, NAMES, vehicle
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,16 +51,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--vehicle",
         choices=NAMES,
         default=DEFAULT,
-        help="the vehicle the simulator flies (`uautopilot sim --vehicle`): "
-        + "; ".join(f"{v.name}: {v.description}" for v in VEHICLES.values()),
+        help="the vehicle the simulator flies (`uautopilot sim --vehicle`): " + registry.describe(),
     )
     p.add_argument(
         "--rate-hz",
         type=float,
         default=None,
-        help="control rate (the vehicle's: "
-        + ", ".join(f"{v.name} {v.control_hz:g} Hz" for v in VEHICLES.values())
-        + ")",
+        help=f"control rate (the vehicle's: {registry.rates('control_hz')})",
     )
     p.add_argument(
         "--timeout",

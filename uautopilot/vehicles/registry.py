@@ -126,7 +126,14 @@ def vehicle(name: str) -> VehicleSpec:
     try:
         return VEHICLES[name]
     except (KeyError, TypeError):
-        raise InvalidInputError(
-            f"vehicle {name!r}: give one of {', '.join(NAMES)}"
-        ) from None
+        raise InvalidInputError(f"vehicle {name!r}: give one of {', '.join(NAMES)}") from None
 
+
+def describe() -> str:
+    """One line naming every vehicle with its description, for ``--vehicle``'s help."""
+    return "; ".join(f"{v.name}: {v.description}" for v in VEHICLES.values())
+
+
+def rates(kind: str = "control_hz") -> str:
+    """Every vehicle's default rate (``control_hz`` or ``physics_hz``), for a ``--help``."""
+    return ", ".join(f"{v.name} {getattr(v, kind):g} Hz" for v in VEHICLES.values())

@@ -17,13 +17,12 @@ from mavlink_bridge.gcs.parameters import (
     default_specs,
     encode_param_value,
     float32,
-    to_cascade_gains,
-    to_navigator_params,
 )
 from tests.support.wire import GCS, VEHICLE, wire
 from uautopilot.errors import InvalidInputError
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains
 from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
+from uautopilot.vehicles.quadrotor.stack import to_cascade_gains, to_navigator_params
 
 REAL32, INT32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
 
