@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-
-import rerun as rr
+from typing import TYPE_CHECKING
 
 from mavlink_bridge.dashboard.options import DashboardOptions
 from mavlink_bridge.dashboard.pipeline import Dashboard, DashboardReport
 from mavlink_bridge.framing import mavlink
 from mavlink_bridge.link import Link
+
+if TYPE_CHECKING:  # rerun itself is the sink's
+    import rerun as rr
 
 
 def run_live(

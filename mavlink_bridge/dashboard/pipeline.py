@@ -6,14 +6,16 @@ what is missing and which message would give it (also logged to ``events``)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import rerun as rr
+from typing import TYPE_CHECKING
 
 from mavlink_bridge.dashboard.changes import WARN
 from mavlink_bridge.dashboard.options import DashboardOptions
 from mavlink_bridge.dashboard.sink import LACKING, DashboardSink
 from mavlink_bridge.dashboard.state import DashboardState
 from mavlink_bridge.tlog import TlogDamage
+
+if TYPE_CHECKING:  # rerun itself is the sink's
+    import rerun as rr
 
 
 @dataclass(frozen=True)

@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-
-import rerun as rr
+from typing import TYPE_CHECKING
 
 from mavlink_bridge.dashboard.options import DashboardOptions
 from mavlink_bridge.dashboard.pipeline import Dashboard, DashboardReport
 from mavlink_bridge.tlog import TlogDamage, TlogReader
+
+if TYPE_CHECKING:  # rerun itself is the sink's
+    import rerun as rr
 
 
 def damage_warning(damage: TlogDamage) -> str:
