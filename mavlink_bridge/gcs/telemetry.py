@@ -41,7 +41,6 @@ import itertools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from enum import IntEnum
 
 import numpy as np
 
@@ -53,32 +52,12 @@ from uautopilot.frames import euler_to_quaternion
 from uautopilot.geodesy import local_to_geodetic
 from uautopilot.mission.model import HomePosition
 from uautopilot.validate import finite_array
+from uautopilot.vehicles.events import LandedState, MissionState
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 UINT16_MAX = 0xFFFF
 INT16_MAX = 0x7FFF
-
-
-class LandedState(IntEnum):
-    """MAV_LANDED_STATE."""
-
-    UNDEFINED = 0
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
-
-
-class MissionState(IntEnum):
-    """MISSION_STATE (MISSION_CURRENT.mission_state)."""
-
-    UNKNOWN = 0
-    NO_MISSION = 1
-    NOT_STARTED = 2
-    ACTIVE = 3
-    PAUSED = 4
-    COMPLETE = 5
 
 
 # --- the snapshot the runtime fills each step ---------------------------------------------------

@@ -30,6 +30,7 @@ class GuidanceMode(Enum):
 class LandedState(IntEnum):
     """For EXTENDED_SYS_STATE; the values are MAVLink's MAV_LANDED_STATE."""
 
+    UNDEFINED = 0
     ON_GROUND = 1
     IN_AIR = 2
     TAKEOFF = 3
@@ -39,6 +40,7 @@ class LandedState(IntEnum):
 class MissionState(IntEnum):
     """For MISSION_CURRENT.mission_state; the values are MAVLink's MISSION_STATE."""
 
+    UNKNOWN = 0
     NO_MISSION = 1
     NOT_STARTED = 2
     ACTIVE = 3
