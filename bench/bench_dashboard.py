@@ -43,11 +43,13 @@ from pathlib import Path
 import numpy as np
 
 from mavlink_bridge import dashboard as d
+from mavlink_bridge.framing import decode_frame, mavlink
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.telemetry import LandedState, MissionState, Telemetry, VehicleSnapshot
-from mavlink_bridge.link import Link, decode_frame, mavlink
+from mavlink_bridge.link import Link
 from mavlink_bridge.tlog import TlogWriter
 from uautopilot.cli.sitl import free_port
+from uautopilot.frames import wrap_angle
 from uautopilot.mission.model import HomePosition
 
 HOME = HomePosition(47.397742, 8.545594, 488.0)
@@ -86,7 +88,7 @@ def snapshot(t: float) -> VehicleSnapshot:
             0.0,
             0.13,
             0.01 * math.sin(3 * t),
-            (a + math.pi / 2 + math.pi) % (2 * math.pi) - math.pi,
+            wrap_angle(a + math.pi / 2),
             0.0,
             0.0,
             w,

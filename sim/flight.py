@@ -122,7 +122,7 @@ def fly_mission(
     simulator applies it (``hil.quadrotor.measure_actuators``), so an in-process flight and a SITL
     flight over MAVLink are the same simulation.
     ``observer(t, state, u, guidance_output, controller, dt)``, if given, is called each step
-    after the controller (``mavlink_bridge.flight_recording`` records a flight with it).
+    after the controller (``mavlink_bridge.dashboard.flight_recording`` records a flight with it).
     """
     cfg = config if config is not None else FlightConfig()
     dt = cfg.dt

@@ -94,6 +94,7 @@ from mavlink_bridge.dashboard.paths import (
     rate_path,
 )
 from uautopilot.errors import InvalidInputError
+from uautopilot.frames import wrap_angle
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 _KINDS = ("actual", "desired", "setpoint")
@@ -117,10 +118,6 @@ LACKING: dict[ch.Lack, tuple[str, ...]] = {
     ch.NO_HUD: tuple(f"{FLIGHT}/{n}" for n in HUD),
     ch.NO_ALPHA: (ALPHA,),
 }
-
-
-def _wrap_deg(angle_deg: float) -> float:
-    return (angle_deg + 180.0) % 360.0 - 180.0
 
 
 def _duration(t_us: int) -> np.timedelta64:
@@ -310,9 +307,9 @@ def _style_motors(cols: Columns, u_min: float, u_max: float) -> None:
 
 
 def _degrees(angles) -> tuple[float, float, float]:
-    """Roll, pitch, yaw rad -> degrees, yaw wrapped to +-180."""
+    """Roll, pitch, yaw rad -> degrees, yaw wrapped to (-180, 180]."""
     roll, pitch, yaw = (math.degrees(a) for a in angles)
-    return roll, pitch, _wrap_deg(yaw)
+    return roll, pitch, wrap_angle(yaw, 360.0)
 
 
 # --- the sink ---------------------------------------------------------------------------------

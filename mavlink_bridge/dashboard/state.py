@@ -70,7 +70,7 @@ from mavlink_bridge.dashboard.mission import (
 from mavlink_bridge.dashboard.options import DashboardOptions
 from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs import modes
-from mavlink_bridge.gcs.telemetry import euler_to_quaternion
+from uautopilot.frames import euler_to_quaternion, quaternion_to_euler
 from uautopilot.mission.model import HomePosition, Mission
 
 _MULTIROTOR_ARMS = {2: 4, 3: 2, 4: 2, 13: 6, 14: 8, 15: 3}  # MAV_TYPE -> arms
@@ -108,14 +108,6 @@ _GPI_WAIT_US = 1_000_000  # GPS positions if no LOCAL_POSITION_NED by then (vehi
 _PAIR_US = 150_000  # a GLOBAL_POSITION_INT this close to a LOCAL_POSITION_NED pairs with it
 _MOTOR_SERVO_WAIT_US = 2_000_000  # SERVO_OUTPUT_RAW feeds the motors if no ACTUATOR_OUTPUT_STATUS
 # by then (vehicle time after the first SERVO_OUTPUT_RAW)
-
-
-def quaternion_to_euler(w: float, x: float, y: float, z: float) -> Vec3:
-    """ZYX Euler angles (roll, pitch, yaw), rad, of a body -> NED quaternion."""
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 def _text(value) -> str:

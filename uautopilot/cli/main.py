@@ -132,9 +132,9 @@ def _cmd_fly_quadrotor(args: argparse.Namespace) -> int:
         )
         recording = None
         if args.rrd:
-            from mavlink_bridge.flight_recording import FlightRecording
+            from mavlink_bridge.dashboard.flight_recording import FlightRecording
 
-            recording = FlightRecording(args.rrd, mission)
+            recording = FlightRecording(args.rrd, mission, config.controller_params)
         result = fly_mission(
             mission, config, observer=recording.observe if recording is not None else None
         )

@@ -15,14 +15,16 @@ import pytest
 import rerun as rr
 
 from mavlink_bridge import dashboard as d
+from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.telemetry import DEFAULT_RATES_HZ, statustext
-from mavlink_bridge.link import Link, mavlink
+from mavlink_bridge.link import Link
 from mavlink_bridge.tlog import TlogReader, TlogWriter
 from uautopilot.cli.dashboard import main as dashboard_main
 from uautopilot.cli.dashboard import viewer_environment
 from uautopilot.cli.mission_files import load_mission
 from uautopilot.cli.sitl import free_port
 from uautopilot.mission.model import HomePosition, geodetic_to_ned, ned_to_geodetic
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 T0_WALL_US = 1_700_000_000_000_000
@@ -206,11 +208,11 @@ def test_sitl_motors_stay_within_limits_and_fly(flight):
     data = flight["data"]
     for path in d.MOTORS:
         _, u = series(data, path)
-        assert u.min() >= 0.0 and u.max() <= 100.0, path
+        assert THESIS_QUADROTOR.u_min_v2 <= u.min() and u.max() <= THESIS_QUADROTOR.u_max_v2, path
         assert u.max() > 20.0, f"{path}: the motors never ran"
     _, lo = series(data, d.LIMIT_MIN)
     _, hi = series(data, d.LIMIT_MAX)
-    assert set(lo) == {0.0} and set(hi) == {100.0}
+    assert set(lo) == {THESIS_QUADROTOR.u_min_v2} and set(hi) == {THESIS_QUADROTOR.u_max_v2}
     _, sat = series(data, d.SATURATED)
     assert set(sat) <= {0.0, 1.0}
     # the summary's "0.00 % of steps saturated" and its command range, seen at 10 Hz
@@ -569,7 +571,7 @@ def test_link_loss_on_vehicle_time_and_on_wall_time(tmp_path):
 
 
 def _decoded(msg, system: int = 1, component: int = 1):
-    from mavlink_bridge.link import decode_frame
+    from mavlink_bridge.framing import decode_frame
 
     return decode_frame(msg.pack(mavlink.MAVLink(None, system, component)))
 

@@ -17,17 +17,26 @@ from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot
 from uautopilot.mission.model import Mission
 from uautopilot.vehicles.events import ItemReached
 from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 from uautopilot.vehicles.quadrotor.stack import cascade_attitude_target
 
 
 class FlightRecording:
     """``observe`` once per control step (``sim.flight.fly_mission(observer=...)``)."""
 
-    def __init__(self, path: str, mission: Mission):
+    def __init__(self, path: str, mission: Mission, params: QuadrotorParams = THESIS_QUADROTOR):
+        """params: the vehicle (its motor range is what the limit lines show)."""
         self.mission = mission
+        self.params = params
         self.rec = new_recording()
         self.rec.save(path)
-        self.dashboard = Dashboard(self.rec, DashboardOptions(mission=mission, controller_tab=True))
+        options = DashboardOptions(
+            mission=mission,
+            controller_tab=True,
+            u_min_v2=params.u_min_v2,
+            u_max_v2=params.u_max_v2,
+        )
+        self.dashboard = Dashboard(self.rec, options)
         self.controller_log = ControllerLog(self.rec)
         self.telemetry = Telemetry()
         self._mav = mavlink.MAVLink(None, 1, 1)
@@ -50,6 +59,7 @@ class FlightRecording:
                 mode=FlightMode[g.mode.name],
                 landed_state=int(g.landed_state),
                 u_v2=u,
+                u_max_v2=self.params.u_max_v2,
                 mission_current=seq - 1 if seq is not None else 0,  # PX4 wire numbering
                 mission_total=len(self.mission.items),
                 mission_state=int(g.mission_state),
