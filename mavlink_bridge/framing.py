@@ -88,7 +88,7 @@ class _DecodePlan:
     It reproduces pymavlink's ``MAVLink.decode`` for that type (zero-padding of truncated
     MAVLink 2 payloads, wire order to field order, arrays as lists, strings stripped of their
     trailing NULs) without recomputing the field layout on every frame, which is most of
-    decode's cost; tests/bridge/test_link.py checks the result against decode() for every
+    decode's cost; tests/mavlink_bridge/test_link.py checks the result against decode() for every
     message of the dialect.
     """
 
@@ -139,7 +139,7 @@ class _PackPlan:
     the class's ``struct.Struct`` and frames the payload (MAVLink 2 trailing-zero truncation,
     header, CRC with CRC_EXTRA) in about 3-5 us, most of it the framing's objects. This gives
     the same Struct the same values in the same order and frames them with one header pack and
-    fastcrc: the same bytes (tests/bridge/test_link.py packs every message of the dialect both
+    fastcrc: the same bytes (tests/mavlink_bridge/test_link.py packs every message of the dialect both
     ways). Only for types whose fields are all numbers: pymavlink packs the char fields from
     private ``_<name>_raw`` attributes, so those keep its own pack.
     """
