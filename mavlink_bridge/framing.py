@@ -139,9 +139,9 @@ class _PackPlan:
     the class's ``struct.Struct`` and frames the payload (MAVLink 2 trailing-zero truncation,
     header, CRC with CRC_EXTRA) in about 3-5 us, most of it the framing's objects. This gives
     the same Struct the same values in the same order and frames them with one header pack and
-    fastcrc: the same bytes (tests/mavlink_bridge/test_link.py packs every message of the dialect both
-    ways). Only for types whose fields are all numbers: pymavlink packs the char fields from
-    private ``_<name>_raw`` attributes, so those keep its own pack.
+    fastcrc: the same bytes (tests/mavlink_bridge/test_link.py packs every message of the
+    dialect both ways). Only for types whose fields are all numbers: pymavlink packs the char
+    fields from private ``_<name>_raw`` attributes, so those keep its own pack.
     """
 
     __slots__ = ("crc_extra", "msgid", "payload")

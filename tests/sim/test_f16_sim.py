@@ -1,6 +1,6 @@
 """JSBSim's f16 as the project's plant (sim.f16): trim, linearisation, state, FCS, console.
 
-Reference figures are F16_NOTES's (measured on JSBSim 1.3.3's shipped f16).
+Reference figures are docs/f16.md's (measured on JSBSim 1.3.3's shipped f16).
 """
 
 import math
@@ -25,13 +25,13 @@ from uautopilot.mission.model import HomePosition, geodetic_to_ned
 from uautopilot.vehicles.f16 import state as S
 
 SEA = HomePosition(0.0, 0.0, 0.0)
-V502 = 502.0 * FT  # F16_NOTES's trim speed, m/s
+V502 = 502.0 * FT  # the trim speed of docs/f16.md §3, m/s
 DT = 0.01
 
 
 def sea_level() -> F16InitialCondition:
     # at sea level the terrain must be below the aircraft, or it starts on the ground
-    # F16_NOTES trimmed with f16.xml's own 3,000 lb of fuel (20,630 lb)
+    # docs/f16.md §3 trims with f16.xml's own 3,000 lb of fuel (20,630 lb)
     return F16InitialCondition(
         SEA, height_m=0.0, airspeed_m_s=V502, terrain_amsl_m=-30.0, fuel_kg=JSBSIM_FUEL_KG
     )
@@ -42,7 +42,7 @@ def sea_sim() -> F16Sim:
     return F16Sim(sea_level())
 
 
-def test_trim_at_sea_level_502_fps_matches_the_notes(sea_sim):
+def test_trim_at_sea_level_502_fps_matches_the_docs(sea_sim):
     t = sea_sim.trim_result
     assert math.degrees(t.alpha_rad) == pytest.approx(1.98, abs=0.02)
     assert math.degrees(t.theta_rad) == pytest.approx(1.98, abs=0.02)  # level: theta = alpha
@@ -55,7 +55,7 @@ def test_trim_at_sea_level_502_fps_matches_the_notes(sea_sim):
     assert t.fuel_kg == pytest.approx(3000.0 * LB, rel=1e-9)
 
 
-def test_trim_at_10000_ft_matches_the_notes():
+def test_trim_at_10000_ft_matches_the_docs():
     t = trim(
         F16InitialCondition(SEA, height_m=10000.0 * FT, airspeed_m_s=V502, fuel_kg=JSBSIM_FUEL_KG)
     )
@@ -116,7 +116,7 @@ def _ft_model(model):
     return a * scale[None, :] / scale[:, None]
 
 
-def test_longitudinal_linearisation_matches_the_notes(sea_sim):
+def test_longitudinal_linearisation_matches_the_docs(sea_sim):
     a = _ft_model(sea_sim.linearise())
     notes = np.array(
         [
@@ -131,7 +131,7 @@ def test_longitudinal_linearisation_matches_the_notes(sea_sim):
     assert a[0, 2] == pytest.approx(notes[0, 2], abs=0.1)  # -g
     assert a[0, 3] == pytest.approx(notes[0, 3], abs=0.02)
     # dVt'/dVt and dVt'/dalpha depend on the engine's state at the linearisation (-0.032
-    # right after the trim, -0.025 after the two settle steps; the notes: -0.036)
+    # right after the trim, -0.025 after the two settle steps; docs/f16.md §7: -0.036)
     assert -0.04 < a[0, 0] < -0.02
     assert a[0, 1] == pytest.approx(notes[0, 1], rel=0.1)
     eig = np.linalg.eigvals(a)
@@ -160,7 +160,7 @@ def test_linearisation_restores_the_time_step():
 
 
 def test_linear_model_predicts_the_nonlinear_elevator_doublet(sea_sim):
-    """F16_NOTES: +/-0.5 deg elevator over 10 s, linear within 0.3 ft/s, 0.0008 rad alpha,
+    """docs/f16.md §7: +/-0.5 deg elevator over 10 s, linear within 0.3 ft/s, 0.0008 rad alpha,
     0.002 rad/s q."""
     sim = F16Sim(sea_level())
     model = sim.linearise()
@@ -205,7 +205,7 @@ def test_the_fcs_is_direct_with_the_override_and_the_flaperons_couple_lift(sea_s
     for _ in range(3):
         x2 = sim2.step(x2, u2, DT)
     lift_drop = base_lift - (-sim2.property("forces/fbz-aero-lbs"))
-    # F16_NOTES: about 4,000 lb for +0.1; measured 5,500 lb at sea level, 502 ft/s
+    # docs/f16.md §4: about 4,000 lb for +0.1; measured 5,500 lb at sea level, 502 ft/s
     assert 3000.0 < lift_drop < 7000.0
     # ... and JSBSim's linearisation carries it: less lift, alpha rises
     model = sea_sim.linearise()
