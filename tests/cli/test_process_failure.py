@@ -3,9 +3,13 @@
 The simulator (``uautopilot sim``) and the autopilot (``uautopilot run``) run as the processes
 users start, on free 127.0.0.1 ports; our ground station uploads a mission, arms and starts
 it, and once the vehicle reports itself in the air one process gets SIGKILL. The time from
-the kill to the other process's exit is measured (polled every 2 ms) and must be < 2 s; its
-stderr must name the dead peer with its address. A stalled peer (SIGSTOP) is named after the
-configured timeout. Every process is ended at the end of each test.
+the kill to the other process naming the dead peer with its address on stderr is measured
+(polled every 2 ms) and must be < 2 s; it must then exit with status 1 (within 10 s: the
+interpreter's teardown after importing python-control and SciPy alone takes ~0.8 s, 2-3 s on
+a loaded machine). A stalled peer (SIGSTOP) is named after the configured timeout, counted
+from the last message the other process had from it: for that test the autopilot reaches the
+simulator through a relay in the test process, which notes when it passed each state (or
+actuator) message on. Every process is ended at the end of each test.
 """
 
 from __future__ import annotations
@@ -13,14 +17,16 @@ from __future__ import annotations
 import os
 import re
 import signal
+import socket
+import threading
 import time
 
 import pytest
 
-from mavlink_bridge.framing import mavlink
+from mavlink_bridge.framing import FrameParser, mavlink
 from mavlink_bridge.gcs_client import GroundStation
 from sim import server as sim_server
-from tests.support.sitl_processes import Processes, free_udp_port, wait_exit
+from tests.support.sitl_processes import Processes, free_udp_port, wait_exit, wait_exit_at
 from uautopilot.cli.sitl import free_port
 from uautopilot.mission.formats import parse_wpl
 
@@ -31,18 +37,86 @@ MISSION = parse_wpl(
     "2\t0\t3\t19\t30.0\t0\t0\t0\t47.397742\t8.545594\t5.0\t1\n"
     "3\t0\t3\t21\t0\t0\t0\tnan\t47.397742\t8.545594\t0.0\t1\n"
 )
-REPORT_LIMIT_S = 2.0
+REPORT_LIMIT_S = 2.0  # from the kill or stop to the other process naming its peer
+EXIT_LIMIT_S = 10.0  # from the kill or stop to its exit: the report, then the teardown
+ODOMETRY = mavlink.MAVLINK_MSG_ID_ODOMETRY  # the quadrotor's state message: a step is complete
+HIL_ACTUATOR_CONTROLS = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 
 
-def _flying(tmp_path, *, stall_timeout_s: float | None = None):
-    """Both processes up, the mission started and the vehicle in the air; returns
-    (processes, ground station, simulator port)."""
+class _Relay:
+    """A TCP relay from the autopilot (it connects to ``port``) to the simulator, in threads
+    of the test process. It passes every chunk on as it comes and notes in ``last[msgid]``
+    the ``time.monotonic()`` at which a chunk completing a frame of that message arrived,
+    read before the chunk goes on: the receiver cannot have had the message before then."""
+
+    def __init__(self, sim_port: int):
+        self._sim_port = sim_port
+        self._listener = socket.create_server(("127.0.0.1", 0))
+        self.port = self._listener.getsockname()[1]
+        self.last: dict[int, float] = {}
+        self._socks: list[socket.socket] = []
+        self._threads = [threading.Thread(target=self._accept, daemon=True)]
+        self._threads[0].start()
+
+    def _accept(self) -> None:
+        self._listener.settimeout(30.0)
+        try:
+            autopilot, _ = self._listener.accept()
+        except OSError:
+            return
+        deadline = time.monotonic() + 30.0
+        while True:  # the simulator process may not listen yet (as the autopilot, retry)
+            try:
+                sim = socket.create_connection(("127.0.0.1", self._sim_port), timeout=5.0)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    autopilot.close()
+                    return
+                time.sleep(0.05)
+        for s in (autopilot, sim):
+            s.settimeout(None)
+            s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._socks += [autopilot, sim]
+        for src, dst in ((sim, autopilot), (autopilot, sim)):
+            thread = threading.Thread(target=self._pump, args=(src, dst), daemon=True)
+            self._threads.append(thread)
+            thread.start()
+
+    def _pump(self, src: socket.socket, dst: socket.socket) -> None:
+        parser = FrameParser()
+        try:
+            while data := src.recv(65536):
+                now = time.monotonic()
+                for _, raw in parser.feed(data, decode=False):
+                    msgid = raw[7] | raw[8] << 8 | raw[9] << 16 if raw[0] == 0xFD else raw[5]
+                    self.last[msgid] = now
+                dst.sendall(data)
+            dst.shutdown(socket.SHUT_WR)  # the peer closed: so does the relay
+        except OSError:
+            pass
+
+    def close(self) -> None:
+        self._listener.close()
+        for s in self._socks:
+            s.close()
+        for thread in self._threads:
+            thread.join(5.0)
+
+
+def _flying(tmp_path, *, stall_timeout_s: float | None = None, relayed: bool = False):
+    """Both processes up (``relayed``: the autopilot connected through a _Relay), the mission
+    started and the vehicle in the air; returns (processes, ground station, the port the
+    autopilot connected to, the relay or None)."""
     sim_port, gcs_port = free_port(), free_udp_port()
     procs = Processes(tmp_path)
-    gs = None
+    gs = relay = None
     try:
         procs.start_sim(sim_port, speed_factor=2.0, timeout_s=stall_timeout_s)
         gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", timeout_s=5.0)
+        if relayed:
+            relay = _Relay(sim_port)
+            sim_port = relay.port
         procs.start_autopilot(sim_port, gcs_port, timeout_s=stall_timeout_s)
         gs.wait_heartbeat(30.0)
         gs.upload(MISSION)
@@ -58,19 +132,22 @@ def _flying(tmp_path, *, stall_timeout_s: float | None = None):
         procs.stop_all()
         if gs is not None:
             gs.close()
+        if relay is not None:
+            relay.close()
         raise
-    return procs, gs, sim_port
+    return procs, gs, sim_port, relay
 
 
 @pytest.mark.slow
 def test_killing_the_simulator_is_reported_by_the_autopilot_by_name_within_2_s(tmp_path):
-    procs, gs, sim_port = _flying(tmp_path)
+    procs, gs, sim_port, _ = _flying(tmp_path)
     try:
         os.kill(procs.procs["sim"].pid, signal.SIGKILL)
-        said, elapsed = wait_exit(procs, "autopilot", 5.0)
+        said, elapsed = wait_exit(procs, "autopilot", EXIT_LIMIT_S)
         err = procs.stderr("autopilot")
         print(f"\nSIGKILL sim: autopilot said so at {said} s, exited at {elapsed} s: {err}")
-        assert elapsed is not None and elapsed < REPORT_LIMIT_S, err
+        assert elapsed is not None, err
+        assert said < REPORT_LIMIT_S, (said, err)
         assert procs.procs["autopilot"].returncode == 1
         assert f"simulator at 127.0.0.1:{sim_port} closed the connection" in err
         assert "Traceback" not in err
@@ -81,13 +158,14 @@ def test_killing_the_simulator_is_reported_by_the_autopilot_by_name_within_2_s(t
 
 @pytest.mark.slow
 def test_killing_the_autopilot_is_reported_by_the_simulator_by_name_within_2_s(tmp_path):
-    procs, gs, _ = _flying(tmp_path)
+    procs, gs, _, _ = _flying(tmp_path)
     try:
         os.kill(procs.procs["autopilot"].pid, signal.SIGKILL)
-        said, elapsed = wait_exit(procs, "sim", 5.0)
+        said, elapsed = wait_exit(procs, "sim", EXIT_LIMIT_S)
         err = procs.stderr("sim")
         print(f"\nSIGKILL autopilot: sim said so at {said} s, exited at {elapsed} s: {err}")
-        assert elapsed is not None and elapsed < REPORT_LIMIT_S, err
+        assert elapsed is not None, err
+        assert said < REPORT_LIMIT_S, (said, err)
         assert procs.procs["sim"].returncode == 1
         assert re.search(r"autopilot at 127\.0\.0\.1:\d+ closed the connection", err), err
         assert "Traceback" not in err
@@ -100,18 +178,27 @@ def test_killing_the_autopilot_is_reported_by_the_simulator_by_name_within_2_s(t
 @pytest.mark.parametrize("stalled", ["sim", "autopilot"])
 def test_a_stalled_process_is_named_by_the_other_after_its_timeout(tmp_path, stalled):
     timeout_s = 0.5
-    procs, gs, sim_port = _flying(tmp_path, stall_timeout_s=timeout_s)
+    procs, gs, sim_port, relay = _flying(tmp_path, stall_timeout_s=timeout_s, relayed=True)
     other = "autopilot" if stalled == "sim" else "sim"
+    # what the waiting side waits for: the simulator's state, the autopilot's actuators
+    awaited = ODOMETRY if stalled == "sim" else HIL_ACTUATOR_CONTROLS
     try:
+        stopped_at = time.monotonic()
         os.kill(procs.procs[stalled].pid, signal.SIGSTOP)
-        said, elapsed = wait_exit(procs, other, timeout_s + 5.0)
+        said_at, exited_at = wait_exit_at(procs, other, timeout_s + EXIT_LIMIT_S)
         err = procs.stderr(other)
-        print(f"\nSIGSTOP {stalled}: {other} said so at {said} s, exited at {elapsed} s: {err}")
-        # named once its timeout has passed (plus scheduling on this shared machine)
-        # the waiting side's clock starts at its last message, up to one paced step (plus
-        # scheduling) before the stop: allow 50 ms before the nominal timeout
-        assert said is not None and timeout_s - 0.05 <= said < timeout_s + REPORT_LIMIT_S, err
-        assert elapsed is not None
+        last_at = relay.last[awaited]  # the stalled side is stopped: no later one comes
+        print(
+            f"\nSIGSTOP {stalled}: {other} had its last message {stopped_at - last_at:.3f} s "
+            f"before the stop, said so {said_at and said_at - last_at} s after that message, "
+            f"exited {exited_at and exited_at - stopped_at} s after the stop: {err}"
+        )
+        assert said_at is not None and exited_at is not None, err
+        # named once its timeout has passed since the last message it had (the relay's note
+        # is taken before it passed that message on, said_at after the words were written:
+        # this holds however late either process ran), and soon after the stop
+        assert said_at - last_at >= timeout_s, (said_at - last_at, err)
+        assert said_at - stopped_at < timeout_s + REPORT_LIMIT_S, (said_at - stopped_at, err)
         assert procs.procs[other].returncode == 1
         if stalled == "sim":
             assert f"simulator at 127.0.0.1:{sim_port} sent no state" in err
@@ -121,6 +208,7 @@ def test_a_stalled_process_is_named_by_the_other_after_its_timeout(tmp_path, sta
     finally:
         procs.stop_all()
         gs.close()
+        relay.close()
 
 
 def test_the_simulator_names_a_missing_autopilot_and_exits_1_without_a_traceback(capsys):

@@ -104,6 +104,17 @@ class Processes:
 def wait_exit(procs: Processes, name: str, limit_s: float) -> tuple[float | None, float | None]:
     """(seconds until process ``name`` wrote more to stderr, seconds until it exited), both
     from now, polled every 2 ms for at most ``limit_s``; None for what did not happen."""
+    t0 = time.monotonic()
+    said_at, exited_at = wait_exit_at(procs, name, limit_s)
+    return (
+        None if said_at is None else said_at - t0,
+        None if exited_at is None else exited_at - t0,
+    )
+
+
+def wait_exit_at(procs: Processes, name: str, limit_s: float) -> tuple[float | None, float | None]:
+    """As ``wait_exit``, as ``time.monotonic()`` instants: each is observed up to 2 ms after
+    it happened, never before."""
     proc = procs.procs[name]
     err = procs.tmp / f"{name}.err"
     before = err.stat().st_size
@@ -111,9 +122,9 @@ def wait_exit(procs: Processes, name: str, limit_s: float) -> tuple[float | None
     said = None
     while time.monotonic() - t0 < limit_s:
         if said is None and err.stat().st_size > before:
-            said = time.monotonic() - t0
+            said = time.monotonic()
         if proc.poll() is not None:
-            now = time.monotonic() - t0
+            now = time.monotonic()
             return (said if said is not None else now), now
         time.sleep(0.002)
     return said, None
