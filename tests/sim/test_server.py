@@ -135,6 +135,7 @@ def test_gps_at_10_hz_and_sensor_every_step():
 def test_silent_autopilot_is_named_after_the_timeout():
     with serving(timeout_s=0.6) as (server, port, outcome):
         link = SimulatorLink(f"tcp:127.0.0.1:{port}", timeout_s=2.0)
+        connecting_at = time.monotonic()  # the server starts waiting for actuators after this
         link.connect()
         try:
             step = link.receive_state()
@@ -143,7 +144,7 @@ def test_silent_autopilot_is_named_after_the_timeout():
             msg.flags = 0
             link.link.send(msg)
             sent_at = time.monotonic()
-            deadline = sent_at + 3.0
+            deadline = sent_at + 10.0  # the event, not the bound: the bounds are below
             while "error" not in outcome and time.monotonic() < deadline:
                 time.sleep(0.01)
             local_port = link.link.local_address[1]
@@ -151,7 +152,10 @@ def test_silent_autopilot_is_named_after_the_timeout():
             link.close()
     err = outcome["error"]
     assert err.reason == "timeout"
-    assert outcome["error_at"] - sent_at < 0.6 + 0.5
+    # not before its 0.6 s (its clock started after our connect), and its own timeout, not the
+    # 2 s default: within 1 s more after the last (ignored) message, however late it woke up
+    assert outcome["error_at"] - connecting_at >= 0.6
+    assert outcome["error_at"] - sent_at < 0.6 + 1.0
     assert f"autopilot at 127.0.0.1:{local_port} sent no HIL_ACTUATOR_CONTROLS for 0.6 s" in str(
         err
     )
@@ -188,7 +192,8 @@ def test_stopped_simulator_is_named_by_the_link():
             elapsed = time.monotonic() - start
         finally:
             link.close()
-    assert info.value.reason == "timeout" and 0.5 <= elapsed < 1.0
+    # its configured 0.5 s, not the 2 s default (1 s to spare for waking up on a busy machine)
+    assert info.value.reason == "timeout" and 0.5 <= elapsed < 0.5 + 1.0
     assert f"simulator at 127.0.0.1:{port} sent no state (ODOMETRY) for 0.5 s" in str(info.value)
     # a simulator that dies after two steps: closed, naming it, at once
     with Link.open("tcpin:127.0.0.1:0", system_id=1, component_id=200) as fake:
@@ -202,7 +207,7 @@ def test_stopped_simulator_is_named_by_the_link():
             start = time.monotonic()
             with pytest.raises(SimulatorLinkError) as info:
                 link.receive_state()
-            assert time.monotonic() - start < 0.1
+            assert time.monotonic() - start < 5.0 / 2  # at once, not after its 5 s timeout
     assert info.value.reason == "closed"
     assert f"simulator at 127.0.0.1:{port} closed the connection" in str(info.value)
     assert "last state at sim time 0.004 s" in str(info.value)
@@ -254,7 +259,7 @@ def test_connect_retries_until_the_simulator_listens_then_names_it():
     start = time.monotonic()
     with pytest.raises(SimulatorLinkError, match=f"no simulator at 127.0.0.1:{port} after 0.3 s"):
         SimulatorLink(f"tcp:127.0.0.1:{port}", connect_timeout_s=0.3).connect()
-    assert time.monotonic() - start < 1.0
+    assert time.monotonic() - start < 0.3 + 2.0  # its 0.3 s, not the 10 s default
     # the simulator starts 0.3 s after the autopilot: the retry connects
     holder: dict = {}
 
@@ -278,16 +283,20 @@ def test_connect_retries_until_the_simulator_listens_then_names_it():
 
 
 def test_paced_mode_runs_at_the_speed_factor():
+    # 1 s of sim time at 2x: 0.5 s, twice what the 250 steps take unpaced on a busy machine
+    # (0.1 s idle, 0.25 s with both cores taken): the pacing's sleeps, not the load, set it
     sim_time = 1.0
-    with serving(duration_s=sim_time, speed_factor=5.0) as (server, port, outcome):
+    with serving(duration_s=sim_time, speed_factor=2.0) as (server, port, outcome):
         with SimulatorLink(f"tcp:127.0.0.1:{port}", timeout_s=2.0) as link:
             start = time.monotonic()
             _fly(link, np.zeros((250, 4)))
             link.receive_state()
             wall = time.monotonic() - start
     assert outcome["record"].steps == 250
-    assert 0.18 < wall < 0.6  # 1 s of sim time at 5x: 0.2 s
-    assert 0.18 < server.wall_time_s < 0.6
+    # never ahead of 2x (the server sleeps to step k's time k dt / 2 before sending it) ...
+    assert server.wall_time_s >= sim_time / 2.0 - 1e-6
+    # ... and faster than real time, which the speed factor is for: 1 s of sim time in < 1 s
+    assert wall < sim_time and server.wall_time_s < sim_time
 
 
 def test_main_serves_until_the_duration(capsys):
