@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import socket
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +16,6 @@ from mavlink_bridge.hil.f16 import f16_state_from
 from mavlink_bridge.hil.messages import measure
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
 from sim.f16 import F16InitialCondition, F16Sim, linearise_trim
-from uautopilot.cli.mission_files import load_mission
 from uautopilot.cli.sitl import free_port
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import (
@@ -33,13 +31,12 @@ from uautopilot.vehicles.f16 import state as S
 from uautopilot.vehicles.f16.navigation import F16NavPhase
 from uautopilot.vehicles.f16.stack import F16Stack
 
-MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 DT = 0.01
 
 
 @pytest.fixture(scope="module")
-def box():
-    return load_mission(MISSIONS / "f16_edwards_box.plan")
+def box(f16_box):
+    return f16_box
 
 
 @pytest.fixture(scope="module")
