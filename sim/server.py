@@ -570,6 +570,27 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _serve_quadrotor(args: argparse.Namespace, physics_hz: float, substeps: int) -> SimVehicle:
+    """The thesis quadrotor on the ground at home."""
+    plant = QuadrotorSim(THESIS_QUADROTOR, substeps=substeps, ground_z_m=0.0)
+    return QuadrotorVehicle(plant, home=args.home)
+
+
+def _serve_f16(args: argparse.Namespace, physics_hz: float, substeps: int) -> SimVehicle:
+    """JSBSim's F-16 trimmed in level flight over home."""
+    initial = F16InitialCondition(
+        args.home,
+        height_m=args.height,
+        airspeed_m_s=args.airspeed,
+        heading_rad=math.radians(args.heading_deg),
+    )
+    return F16Vehicle(F16Sim(initial, physics_hz=physics_hz))
+
+
+#: vehicle name (``uautopilot.vehicles.registry``) -> the plant ``uautopilot sim`` serves
+PLANTS = {"quadrotor": _serve_quadrotor, "f16": _serve_f16}
+
+
 def _interrupt(signum, frame) -> None:
     raise KeyboardInterrupt
 
@@ -592,18 +613,7 @@ def main(argv: list[str] | None = None) -> int:
             raise InvalidInputError(
                 f"--physics-hz {physics_hz} must be a whole multiple of --rate-hz {rate_hz}"
             )
-        served: SimVehicle
-        if spec.name == "f16":
-            initial = F16InitialCondition(
-                args.home,
-                height_m=args.height,
-                airspeed_m_s=args.airspeed,
-                heading_rad=math.radians(args.heading_deg),
-            )
-            served = F16Vehicle(F16Sim(initial, physics_hz=physics_hz))
-        else:
-            plant = QuadrotorSim(THESIS_QUADROTOR, substeps=round(ratio), ground_z_m=0.0)
-            served = QuadrotorVehicle(plant, home=args.home)
+        served = PLANTS[spec.name](args, physics_hz, round(ratio))
         server = SimulatorServer(
             served,
             host=args.host,

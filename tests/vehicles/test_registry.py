@@ -18,8 +18,9 @@ from uautopilot.vehicles.f16 import state as S
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
 
-def test_every_vehicle_has_a_codec_and_the_commands_offer_exactly_the_registry():
+def test_every_vehicle_has_a_codec_a_plant_and_the_commands_offer_exactly_the_registry():
     assert set(CODECS) == set(registry.VEHICLES)
+    assert set(sim_server.PLANTS) == set(registry.VEHICLES)
     for parser in (cli_run.build_parser(), sim_server.build_parser()):
         action = next(a for a in parser._actions if "--vehicle" in a.option_strings)
         assert tuple(action.choices) == registry.NAMES and action.default == registry.DEFAULT
