@@ -496,14 +496,21 @@ class Session:
             self._last_hb = time.monotonic()
 
     def settle(self) -> None:
-        """Until the runtime has read every byte sent (bounded), then let it answer."""
+        """Until the runtime has read every byte sent, then until it has run 3 more control
+        steps (bounded): the answers of the poll that read the last bytes are out (a poll
+        sends them at once, what its pieces' ticks owe goes out in the next steps). Counted
+        in the runtime's steps, not wall time: on a loaded machine 12 ms were not 3 steps."""
         deadline = time.monotonic() + 5.0
-        link = self.ap.gcs_link
+        link, rt = self.ap.gcs_link, self.ap.runtime
         while link.stats.bytes_in - self._base_bytes < self.sent_bytes:
             assert self.ap.thread.is_alive(), f"the runtime died: {self.ap.error!r}"
             assert time.monotonic() < deadline, "the runtime stopped reading its link"
             time.sleep(0.001)
-        time.sleep(0.012)  # > 2 control steps: the answers of the last poll are out
+        steps = rt.steps
+        while rt.steps < steps + 3:
+            assert self.ap.thread.is_alive(), f"the runtime died: {self.ap.error!r}"
+            assert time.monotonic() < deadline, "the runtime stopped stepping"
+            time.sleep(0.001)
 
     def replies(self, wait_s: float = 0.0) -> list:
         """The vehicle's messages that have arrived (waiting up to ``wait_s`` for the first)."""
@@ -555,7 +562,11 @@ def fuzz_target(tmp_path):
         try:
             gs.wait_heartbeat(10.0)
             gs.upload(MISSION)
-            time.sleep(0.05)  # the upload's last frames are read before the fuzzer counts
+            # the upload's last frames (a resent item, say) are read before the fuzzer counts
+            deadline = time.monotonic() + 5.0
+            while ap.gcs_link.stats.bytes_in < gs.link.stats.bytes_out:
+                assert time.monotonic() < deadline, "the runtime stopped reading its link"
+                time.sleep(0.001)
             session = Session(ap, gs)
             try:
                 yield session
