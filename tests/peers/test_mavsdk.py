@@ -173,9 +173,9 @@ def test_mission_upload_download_fly_and_return(sitl):
             # stream (1 Hz of sim time) must keep saying it, then back to the first item
             for current in (2, 0):
                 await v.mission.set_current_mission_item(current)
-                await asyncio.sleep(2.0 / SPEED)
+                await v.sim_sleep(2.0)
                 for _ in range(4):
-                    await asyncio.sleep(0.5 / SPEED)
+                    await v.sim_sleep(0.5)
                     p = await v.mission.mission_progress()
                     assert (p.current, p.total) == (current, len(items)), (p.current, current)
 
@@ -271,7 +271,7 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
                 return _dist(p, target) < 0.5
 
             await v.wait_for("the offboard position target within 0.5 m", near_target, 30.0)
-            await asyncio.sleep(8.0 / SPEED)  # settle (8 s of sim time)
+            await v.sim_sleep(8.0)  # settle (8 s of sim time)
             p, vel = await v.ned()
             assert _dist(p, target) < 0.15, p
             assert math.hypot(*vel) < 0.1
@@ -280,12 +280,12 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
 
             # offboard velocity: north at 1 m/s
             await off.set_velocity_ned(VelocityNedYaw(1.0, 0.0, 0.0, 90.0))
-            await asyncio.sleep(4.0 / SPEED)  # accelerate (4 s of sim time)
+            await v.sim_sleep(4.0)  # accelerate (4 s of sim time)
             p0, _ = await v.ned()
             t0 = await sim_time(tel)
             samples = []
             for _ in range(10):
-                await asyncio.sleep(0.5 / SPEED)
+                await v.sim_sleep(0.5)
                 samples.append((await v.ned())[1])
             p1, _ = await v.ned()
             t1 = await sim_time(tel)
@@ -300,10 +300,10 @@ def test_takeoff_offboard_hold_return_and_land(sitl):
             await v.wait_for(
                 "HOLD after offboard", lambda: is_(tel.flight_mode(), FlightMode.HOLD), 5.0
             )
-            await asyncio.sleep(3.0 / SPEED)  # the braking overshoot is over in < 1 s sim
+            await v.sim_sleep(3.0)  # the braking overshoot is over in < 1 s sim
             hold, _ = await v.ned()
             for _ in range(8):  # then 4 s of sim time without moving
-                await asyncio.sleep(0.5 / SPEED)
+                await v.sim_sleep(0.5)
                 p, vel = await v.ned()
                 assert _dist(p, hold) < 0.05 and math.hypot(*vel) < 0.05, (p, vel, hold)
             assert _dist(hold, stopped_at) < 0.5, (hold, stopped_at)

@@ -115,6 +115,17 @@ class Vehicle:
             await asyncio.sleep(0.05)
         return time.monotonic() - t0
 
+    async def sim_sleep(self, seconds: float, timeout_s: float = 60.0) -> None:
+        """Until ``seconds`` of the vehicle's clock (sim time) have passed: a wall-clock sleep
+        of seconds / speed factor is less sim time when the lockstep falls behind its pace (a
+        loaded machine)."""
+        t0 = await sim_time(self.telemetry)
+
+        async def passed() -> bool:
+            return await sim_time(self.telemetry) >= t0 + seconds
+
+        await self.wait_for(f"{seconds} s of sim time", passed, timeout_s)
+
     async def ned(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         pv = await self.telemetry.position_velocity_ned()
         p, v = pv.position, pv.velocity
