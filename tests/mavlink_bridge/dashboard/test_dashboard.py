@@ -19,6 +19,7 @@ from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.telemetry import DEFAULT_RATES_HZ, statustext
 from mavlink_bridge.link import Link
 from mavlink_bridge.tlog import TlogReader, TlogWriter
+from tests.support.common import HOME, MISSIONS
 from uautopilot.cli.dashboard import main as dashboard_main
 from uautopilot.cli.dashboard import viewer_environment
 from uautopilot.cli.mission_files import load_mission
@@ -26,9 +27,7 @@ from uautopilot.cli.sitl import free_port
 from uautopilot.mission.model import HomePosition, geodetic_to_ned, ned_to_geodetic
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
-MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 T0_WALL_US = 1_700_000_000_000_000
-HOME = HomePosition(47.397742, 8.545594, 488.0)
 PX4_MISSION_MODE = (4 << 16) | (4 << 24)  # AUTO/MISSION
 
 

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import mavlink_bridge.dashboard as d
+from tests.support.common import MISSIONS
 
-MISSION = Path(__file__).resolve().parents[3] / "missions" / "takeoff_hover_land.waypoints"
+MISSION = MISSIONS / "takeoff_hover_land.waypoints"
 
 
 def _record(command: str, path: Path) -> dict:
