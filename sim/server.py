@@ -40,7 +40,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -49,7 +49,6 @@ from mavlink_bridge.hil.f16 import decode_f16_actuators, encode_f16_state_messag
 from mavlink_bridge.hil.messages import GPS_RATE_HZ, encode_state_messages, is_armed, is_lockstep
 from mavlink_bridge.hil.quadrotor import decode_actuators
 from mavlink_bridge.link import Link, LinkClosed, LinkError
-from sim.f16 import F16InitialCondition, F16Sim
 from sim.quadrotor import QuadrotorSim
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import DEFAULT_HOME, HomePosition, parse_home
@@ -57,6 +56,9 @@ from uautopilot.validate import argparse_type
 from uautopilot.vehicles import registry
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 from uautopilot.vehicles.registry import DEFAULT, NAMES, vehicle
+
+if TYPE_CHECKING:  # JSBSim is imported only to serve the F-16
+    from sim.f16 import F16InitialCondition, F16Sim
 
 SIMULATOR_SYSTEM_ID = 1
 SIMULATOR_COMPONENT_ID = mavlink.MAV_COMP_ID_IMU  # 200
@@ -189,6 +191,8 @@ class F16Vehicle:
     n_command = 4
 
     def __init__(self, plant: F16Sim) -> None:
+        from sim.f16 import F16Sim
+
         if not isinstance(plant, F16Sim):
             raise InvalidInputError(f"plant: {type(plant).__name__} given, an F16Sim expected")
         self.plant = plant
@@ -197,6 +201,8 @@ class F16Vehicle:
     @classmethod
     def trimmed(cls, initial: F16InitialCondition, physics_hz: float = 100.0) -> F16Vehicle:
         """An F-16 trimmed at ``initial`` (TrimError if it cannot be)."""
+        from sim.f16 import F16Sim
+
         return cls(F16Sim(initial, physics_hz=physics_hz))
 
     def initial_state(self) -> np.ndarray:
@@ -578,6 +584,8 @@ def _serve_quadrotor(args: argparse.Namespace, physics_hz: float, substeps: int)
 
 def _serve_f16(args: argparse.Namespace, physics_hz: float, substeps: int) -> SimVehicle:
     """JSBSim's F-16 trimmed in level flight over home."""
+    from sim.f16 import F16InitialCondition, F16Sim  # JSBSim: only for the F-16
+
     initial = F16InitialCondition(
         args.home,
         height_m=args.height,

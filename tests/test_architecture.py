@@ -6,24 +6,21 @@
 - ``mavlink_bridge`` never imports ``sim`` (the simulator may use the bridge's wire code, not
   the other way round); only ``uautopilot.cli`` starts both.
 - No two modules import each other, directly or round a longer loop.
-- The quadrotor autopilot (``uautopilot run``) imports and flies with JSBSim unavailable.
+- The quadrotor SITL (``uautopilot sitl``: the simulator and the autopilot) imports and flies
+  with JSBSim unavailable.
 """
 
 from __future__ import annotations
 
 import ast
+import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
-from mavlink_bridge.gcs_client import GroundStation
 from tests.support.common import MISSIONS, REPO
-from tests.support.sitl_processes import Processes, free_udp_port
-from uautopilot.cli.mission_files import load_mission
-from uautopilot.cli.sitl import free_port
 
 PACKAGES = ("uautopilot", "sim", "mavlink_bridge")
 CORE_FORBIDDEN = {
@@ -236,39 +233,24 @@ def test_jsbsim_blocker_works(tmp_path):  # the flight below can fail for want o
 
 
 @pytest.mark.slow
-def test_the_quadrotor_autopilot_flies_without_jsbsim(tmp_path):
-    mission = load_mission(MISSIONS / "takeoff_hover_land.waypoints")
-    sim_port, gcs_port = free_port(), free_udp_port()
-    home = mission.home
-    with Processes(tmp_path) as procs:
-        procs.start_sim(sim_port, speed_factor=4.0)
-        autopilot = procs.start(
-            "autopilot",
-            [
-                sys.executable,
-                "-m",
-                "uautopilot",
-                "run",
-                f"--sim=tcp:127.0.0.1:{sim_port}",
-                f"--gcs=udpout:127.0.0.1:{gcs_port}",
-                f"--home={home.lat_deg!r},{home.lon_deg!r},{home.alt_amsl_m!r}",
-            ],
-            env=_no_jsbsim(tmp_path),
-        )
-        gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}")
-        try:
-            deadline = time.monotonic() + 60.0
-            while autopilot.poll() is None and time.monotonic() < deadline:
-                try:
-                    gs.wait_heartbeat(1.0)
-                    break
-                except Exception:
-                    continue
-            assert autopilot.poll() is None, procs.output("autopilot")[-2000:]
-            gs.upload(mission)
-            gs.arm()
-            gs.start_mission()
-            assert gs.watch_mission(len(mission.items), 60.0), procs.output("autopilot")[-2000:]
-        finally:
-            gs.close()
-        assert gs.progress.was_armed and not gs.progress.armed  # took off, flew, landed
+def test_the_quadrotor_sitl_flies_without_jsbsim(tmp_path):
+    """`uautopilot sitl` of a quadrotor mission: the simulator and the autopilot processes
+    both inherit an environment in which ``import jsbsim`` fails."""
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "uautopilot",
+            "sitl",
+            str(MISSIONS / "takeoff_hover_land.waypoints"),
+            "--json",
+        ],
+        env=_no_jsbsim(tmp_path),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    summary = json.loads(out.stdout)
+    assert summary["completed"] and summary["items_reached"] == summary["items_total"] == 3
