@@ -46,7 +46,7 @@ Entity paths (``vehicle_time`` timeline unless static; the names are in ``paths`
                                    a percentage of the PWM range, and a warning says so)
 ``plots/motors/limit_min``, ``limit_max``  the motor limits, V^2 (``DashboardOptions``: the
                                    thesis vehicle's u_min_v2 = 0 and u_max_v2 = 100)
-``plots/motors/saturated``         1 while armed with a motor at a limit, else 0
+``plots/motors/saturated``         1 while flying with a motor at a limit, else 0
 ``plots/flight/airspeed``, ``groundspeed`` (m/s), ``altitude_amsl`` (m), ``climb`` (m/s),
 ``throttle_pct``                   VFR_HUD
 ``plots/flight/alpha_deg``         angle of attack: NAMED_VALUE_FLOAT "alpha" or "AOA", in

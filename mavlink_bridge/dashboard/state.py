@@ -437,8 +437,11 @@ class _Motors:
         return self._source is None and bool(self._servo_pending)
 
     def _motors(self, t_us: int, values: list[float]) -> None:
+        # saturated: flying (armed, a motor running) with a motor at an end of the range; armed
+        # idle on the ground (every motor at u_min: the gate's off) is not, as in the summary
         at_limit = any(v <= self._u_min or v >= self._u_max for v in values)
-        saturated = bool(self._vehicle.armed) and at_limit
+        running = any(v > self._u_min for v in values)
+        saturated = bool(self._vehicle.armed) and running and at_limit
         self._j.out.append(c.Motors(t_us, values, saturated))
 
     def on_actuator_output(self, msg, now_wall: float) -> None:

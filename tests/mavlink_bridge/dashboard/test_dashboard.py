@@ -216,11 +216,8 @@ def test_sitl_motors_stay_within_limits_and_fly(flight):
     assert set(sat) <= {0.0, 1.0}
     # the summary's "0.00 % of steps saturated" and its command range, seen at 10 Hz
     assert flight["result"].summary.saturation_share == 0.0
-    # while the motors run: armed on the ground until the mission starts they idle at 0 V^2
-    # (flagged at a limit), and whether a 10 Hz sample falls there depends on how soon the
-    # ground station's mode command follows its arm (wall clock; the lockstep runs unpaced)
-    running = np.max([series(data, p)[1] for p in d.MOTORS], axis=0) > 0.0
-    assert len(running) == len(sat) and set(sat[running]) == {0.0}
+    # armed idle on the ground (all motors at 0 V^2 until the mission starts) is not saturation
+    assert set(sat) == {0.0}
     s = flight["result"].summary
     flying = np.concatenate([series(data, p)[1] for p in d.MOTORS])
     flying = flying[flying > 0]

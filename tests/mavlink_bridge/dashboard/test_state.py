@@ -108,7 +108,8 @@ def test_motor_limits_are_the_vehicle_parameters_unless_given(tmp_path):
     assert values("default", d.SATURATED) == [0.0, 0.0, 0.0]
     assert set(values("given", d.LIMIT_MIN)) == {10.0}
     assert set(values("given", d.LIMIT_MAX)) == {80.0}
-    assert values("given", d.SATURATED) == [1.0, 0.0, 1.0]  # armed, at 10 and at 80
+    # all four at the minimum is armed idle (the gate's off), not saturation; at 80 it is
+    assert values("given", d.SATURATED) == [0.0, 0.0, 1.0]
     names = data["given"][d.LIMIT_MAX].rows("SeriesLines:names")
     assert [v for _, v in names] == [["80 V^2"]]
 
@@ -120,3 +121,17 @@ def test_motor_limit_options_are_checked():
         d.DashboardOptions(u_min_v2=-1.0)
     with pytest.raises(ValueError, match="u_max_v2"):
         d.DashboardOptions(u_max_v2=0.0)
+
+
+def test_saturated_means_flying_with_a_motor_at_a_limit_not_idling_armed():
+    st = state.DashboardState()
+    st.handle(heartbeat(armed=True), 0.0)
+    idle = decoded(mavlink.MAVLink_actuator_output_status_message(1_000_000, 4, [0.0] * 32))
+    assert st.handle(idle, 0.0) == [ch.Motors(1_000_000, [0.0] * 4, False)]
+    one_off = [0.0, 60.0, 60.0, 60.0] + [0.0] * 28  # flying, motor 1 cut to its minimum
+    msg = decoded(mavlink.MAVLink_actuator_output_status_message(2_000_000, 4, one_off))
+    assert st.handle(msg, 0.0) == [ch.Motors(2_000_000, [0.0, 60.0, 60.0, 60.0], True)]
+    inside = decoded(mavlink.MAVLink_actuator_output_status_message(3_000_000, 4, [50.0] * 32))
+    assert st.handle(inside, 0.0) == [ch.Motors(3_000_000, [50.0] * 4, False)]
+    st.handle(heartbeat(armed=False), 0.0)
+    assert st.handle(msg, 0.0)[0].saturated is False  # disarmed: nothing is saturated
