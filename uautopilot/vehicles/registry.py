@@ -11,15 +11,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission.model import HomePosition
 from uautopilot.vehicles.f16 import state as f16_state
-from uautopilot.vehicles.f16.stack import F16Stack
-from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
-from uautopilot.vehicles.quadrotor.stack import QuadrotorStack
-from uautopilot.vehicles.stack import FlightStack
+
+if TYPE_CHECKING:  # the stacks load the controllers' design tools: imported when one is made
+    from uautopilot.mission.model import HomePosition
+    from uautopilot.vehicles.f16.stack import F16Stack
+    from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
+    from uautopilot.vehicles.quadrotor.stack import QuadrotorStack
+    from uautopilot.vehicles.stack import FlightStack
 
 # HEARTBEAT.type (MAVLink's MAV_TYPE): what a ground station shows and how it flies the vehicle
 MAV_TYPE_FIXED_WING = 1
@@ -65,6 +68,8 @@ def _quadrotor_stack(
     linearise=None,
     controller=None,
 ) -> QuadrotorStack:
+    from uautopilot.vehicles.quadrotor.stack import QuadrotorStack
+
     return QuadrotorStack(
         home,
         dt,
@@ -88,6 +93,8 @@ def _f16_stack(
             "the F-16's autopilot is designed on JSBSim's linearisation at its first state: "
             "give linearise= (sim.f16.linearise_trim; `uautopilot run --vehicle f16` does)"
         )
+    from uautopilot.vehicles.f16.stack import F16Stack
+
     return F16Stack(home, dt, linearise=linearise)
 
 
