@@ -40,6 +40,7 @@ class Progress:
     landed_state: int = 0
     statustext: list[str] = field(default_factory=list)
     last_heartbeat_wall: float = math.nan
+    time_boot_ms: int = 0  # the vehicle's clock in its latest stamped message (sim time)
 
 
 class GroundStation:
@@ -87,6 +88,9 @@ class GroundStation:
                 continue
             kind = msg.get_type()
             p = self.progress
+            stamp = getattr(msg, "time_boot_ms", None)
+            if stamp is not None:
+                p.time_boot_ms = max(p.time_boot_ms, stamp)
             if kind == "HEARTBEAT":
                 p.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
                 p.was_armed |= p.armed
