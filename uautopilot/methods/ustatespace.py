@@ -52,8 +52,15 @@ from typing import Literal
 
 import numpy as np
 
-from uautopilot.errors import InvalidInputError, InversionError
+from uautopilot.errors import DesignError, InvalidInputError, InversionError
 from uautopilot.methods.design import LinearDesign
+from uautopilot.methods.internal_dynamics import (
+    DesignCheck,
+    OperatingPoint,
+    check_operating_points,
+    require_stable,
+    unchecked,
+)
 from uautopilot.validate import finite_array
 
 __all__ = [
@@ -507,6 +514,15 @@ class UStateSpaceController:
         exists) the root solver returns the input of least residual (flagged ``saturated`` for
         out-of-bounds, residual reported); with ``require_exact=True`` it raises
         InversionError instead. lambda_1..lambda_M all zero always raises ("lambda1_zero").
+    operating_points : discrete models (G, H) of the whole state where the internal dynamics
+        are checked (thesis section 4.4, :mod:`uautopilot.methods.internal_dynamics`); default
+        the model the design was made on (``design.G``, ``design.H``), if it has one.
+    allow_unstable_internal_dynamics : accept a design whose loop on one of those models is
+        unstable (the inverted rows track while the other states diverge). Without it the
+        constructor raises DesignError (reason "unstable_internal_dynamics") naming the modes.
+
+    The check's result is :attr:`internal_dynamics` (a :class:`DesignCheck`; its
+    ``summary()`` prints the zero dynamics and the loop per operating point).
     """
 
     def __init__(
@@ -521,6 +537,8 @@ class UStateSpaceController:
         cond_max: float = COND_MAX,
         lambda1_tol: float = LAMBDA1_TOL,
         require_exact: bool = False,
+        operating_points: tuple[OperatingPoint, ...] | list[OperatingPoint] | None = None,
+        allow_unstable_internal_dynamics: bool = False,
     ):
         if model.n_states != design.n_states:
             raise InvalidInputError(
@@ -544,6 +562,11 @@ class UStateSpaceController:
         self._last: StepInfo | None = None
         self._last_parts: tuple | None = None
         self._u_prev = self._u_initial.copy()
+        self.internal_dynamics: DesignCheck = require_stable(
+            _check_internal_dynamics(model, design, operating_points),
+            what=f"UStateSpaceController inverting rows ({', '.join(model.row_labels)})",
+            allow_unstable=bool(allow_unstable_internal_dynamics),
+        )
 
     @property
     def dt(self) -> float:
@@ -660,3 +683,27 @@ class UStateSpaceController:
             c,
             case.name,
         )
+
+
+def _check_internal_dynamics(model: UStateSpaceModel, design: LinearDesign, points) -> DesignCheck:
+    """The section 4.4 check of a controller (see :mod:`uautopilot.methods.internal_dynamics`)."""
+    names = model.state_names
+    assert names is not None
+    n = model.n_states
+    if points is None:
+        if design.G is None or design.H is None or design.G.shape != (n, n):
+            note = (
+                f"the design ({design.method}) carries no model of the rows that are not "
+                "inverted; pass operating_points=[OperatingPoint(label, G, H)] to check them"
+            )
+            if len(model.rows) == n:
+                note = "every state is inverted: there are no internal dynamics"
+            return DesignCheck((unchecked("design", model.rows, names, note),))
+        point = OperatingPoint("design model", design.G, design.H)
+        try:
+            return check_operating_points((point,), model.rows, design.A_d, state_names=names)
+        except DesignError as exc:  # H[rows] of the design model singular: say so, go on
+            if exc.reason != "relative_degree":
+                raise
+            return DesignCheck((unchecked("design model", model.rows, names, str(exc)),))
+    return check_operating_points(tuple(points), model.rows, design.A_d, state_names=names)
