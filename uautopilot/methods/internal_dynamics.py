@@ -36,6 +36,7 @@ from uautopilot.methods.zero_dynamics import (
     Stability,
     ZeroDynamics,
     closed_loop_matrix,
+    describe_modes,
     modes_of,
     selector,
     worst,
@@ -133,7 +134,7 @@ class InternalDynamicsReport:
             f"{self.closed_loop_radius:.6g}, max |loop - A_d| {self.design_mismatch:.3g}",
         ]
         if self.offending:
-            lines.append("  unstable: " + "; ".join(m.describe() for m in self.offending))
+            lines.append("  unstable: " + describe_modes(self.offending))
         elif zd.stability == "unstable":
             lines.append(
                 "  the zero dynamics are unstable (a non-minimum-phase choice of rows) but the "
@@ -178,7 +179,7 @@ class DesignCheck:
         head = f"internal dynamics: {self.stability or 'not checked'}"
         if len(self.reports) > 1 and self.checked:
             head += (
-                f" over {len(self.reports)} operating points; worst closed loop at "
+                f" over {len(self.reports)} models; worst closed loop at "
                 f"[{self.worst.label}], least stable zero dynamics at "
                 f"[{self.worst_zero_dynamics.label}]"
             )

@@ -49,6 +49,7 @@ __all__ = [
     "ZeroDynamics",
     "classify",
     "closed_loop_matrix",
+    "describe_modes",
     "modes_of",
     "selector",
     "worst",
@@ -106,6 +107,33 @@ class Mode:
         value = f"{lam.real:.6g}" if lam.imag == 0.0 else f"{lam.real:.6g}{lam.imag:+.6g}j"
         where = ", ".join(f"{name} {share:.2f}" for name, share in self.states)
         return f"{value} (|.| {abs(lam):.6g}, {self.stability}) in {where}"
+
+
+def describe_modes(modes: Sequence[Mode]) -> str:
+    """Modes as text; repeated eigenvalues (within 1e-9) once, with their count and states."""
+    groups: list[list[Mode]] = []
+    for mode in modes:
+        for group in groups:
+            if abs(group[0].eigenvalue - mode.eigenvalue) <= 1e-9 * max(1.0, abs(mode.eigenvalue)):
+                group.append(mode)
+                break
+        else:
+            groups.append([mode])
+    parts = []
+    for group in groups:
+        if len(group) == 1:
+            parts.append(group[0].describe())
+            continue
+        lam = group[0].eigenvalue
+        value = f"{lam.real:.6g}" if lam.imag == 0.0 else f"{lam.real:.6g}{lam.imag:+.6g}j"
+        states: list[str] = []
+        for mode in group:
+            states += [name for name, _ in mode.states if name not in states]
+        parts.append(
+            f"{value} x{len(group)} (|.| {abs(lam):.6g}, {group[0].stability}) in "
+            + ", ".join(states)
+        )
+    return "; ".join(parts)
 
 
 def _measure(lam: complex, time: Time) -> float:
@@ -239,7 +267,7 @@ class ZeroDynamics:
     def describe(self) -> str:
         if not self.modes:
             return "none (every state is inverted: relative degree n, no internal dynamics)"
-        return f"{self.stability}: " + "; ".join(m.describe() for m in self.modes)
+        return f"{self.stability}: " + describe_modes(self.modes)
 
 
 def zero_dynamics(

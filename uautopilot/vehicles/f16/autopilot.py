@@ -72,6 +72,12 @@ from uautopilot.errors import InvalidInputError
 from uautopilot.frames import wrap_angle
 from uautopilot.methods.design import LinearDesign, from_gain, lqr
 from uautopilot.methods.discretise import zoh
+from uautopilot.methods.internal_dynamics import (
+    DesignCheck,
+    OperatingPoint,
+    check_operating_points,
+    require_stable,
+)
 from uautopilot.methods.ustatespace import Inversion, invert
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.f16 import state as S
@@ -115,6 +121,13 @@ class RowInversion:
     InversionError if it is singular) and inverted once; :meth:`solve_rows` is the per-step
     path the autopilot uses, :meth:`solve` the general one
     (``uautopilot.methods.ustatespace.invert``).
+
+    The internal dynamics are checked once too (thesis section 4.4,
+    :mod:`uautopilot.methods.internal_dynamics`), on the model the design was made on
+    (``design.G``, ``design.H``: with the integrators, if any) or on (G, H): the zero dynamics
+    of the rows and the loop the design makes. An unstable loop raises DesignError (reason
+    "unstable_internal_dynamics") unless ``allow_unstable_internal_dynamics``; the result is
+    :attr:`internal_dynamics`. state_names: names of the design's states, for the report.
     """
 
     def __init__(
@@ -131,6 +144,8 @@ class RowInversion:
         labels: tuple[str, ...] | None = None,
         u_min=None,
         u_max=None,
+        state_names: tuple[str, ...] | None = None,
+        allow_unstable_internal_dynamics: bool = False,
     ) -> None:
         g = np.array(finite_array(G, "G"), dtype=float)
         h = np.array(finite_array(H, "H"), dtype=float)
@@ -174,6 +189,25 @@ class RowInversion:
         self._h_inv = np.linalg.inv(self._h_rows)
         self._h_inv_t = tuple(tuple(r) for r in self._h_inv.tolist())
         self._h_rows_t = tuple(tuple(r) for r in self._h_rows.tolist())
+        self.internal_dynamics: DesignCheck = self._check_internal_dynamics(
+            state_names, allow_unstable_internal_dynamics
+        )
+
+    def _check_internal_dynamics(self, state_names, allow_unstable: bool) -> DesignCheck:
+        """Thesis 4.4 on the design's own model (docs/thesis.md §4.4); no effect on the loop."""
+        d = self.design
+        if d.G is not None and d.H is not None and d.G.shape == (d.n_states, d.n_states):
+            point = OperatingPoint("design model", d.G, d.H)
+        else:  # a design that keeps no model (companion form): the model given here
+            point = OperatingPoint("design model", self.G, self.H)
+        names = state_names
+        if names is None:
+            names = [f"x{i + 1}" for i in range(point.G.shape[0])]
+            for r, label in zip(self.rows, self.labels or (), strict=False):
+                names[r] = label
+        check = check_operating_points((point,), self.rows, d.A_d, state_names=tuple(names))
+        what = f"RowInversion of rows ({', '.join(check.reports[0].rows)})"
+        return require_stable(check, what=what, allow_unstable=bool(allow_unstable))
 
     @property
     def n(self) -> int:
@@ -259,7 +293,9 @@ def case3_loop() -> RowInversion:
     from uautopilot.thesis.cases import f16_case3 as c3
 
     design = from_gain(c3.G, c3.H, c3.K, dt=c3.DT)
-    return RowInversion(c3.G, c3.H, design, (c3.ALPHA_ROW,), labels=("delta_alpha",))
+    return RowInversion(
+        c3.G, c3.H, design, (c3.ALPHA_ROW,), labels=("delta_alpha",), state_names=c3.STATE_NAMES
+    )
 
 
 # --- parameters ---------------------------------------------------------------------------------
@@ -406,6 +442,8 @@ _LON = LONGITUDINAL_STATES  # airspeed alpha theta q altitude
 _V, _A, _GM, _Q, _H = range(5)  # airspeed alpha gamma q h
 _LAT = LATERAL_STATES  # beta phi p r
 _B, _PH, _P, _R = range(4)
+#: The longitudinal design's states: the error of [V, alpha, gamma, q, h] and two integrals.
+_LON_DESIGN_STATES = ("airspeed", "alpha", "gamma", "q", "h", "integral airspeed", "integral h")
 _LAT_ROWS = [_P, _R]
 #: a course error beyond this (150 deg) keeps the direction of turn already begun
 _TURN_HYSTERESIS = math.radians(150.0)
@@ -481,6 +519,7 @@ class F16Autopilot:
             E=E,
             w0=np.array([m.u_trim[S.AILERON]]),
             labels=("airspeed", "q"),
+            state_names=_LON_DESIGN_STATES,
         )
         # turn / climb equilibrium: unknowns [d alpha, d elevator, d throttle] of the
         # airspeed, alpha and q rows (gamma is the reference's)
@@ -528,6 +567,7 @@ class F16Autopilot:
             labels=("p", "r"),
             u_min=-1.0,
             u_max=1.0,
+            state_names=_LAT,
         )
         self._lat_lo = np.array([-1.0, -1.0])
         self._lat_hi = np.array([1.0, 1.0])

@@ -39,6 +39,12 @@ import numpy as np
 from uautopilot.errors import InvalidInputError
 from uautopilot.frames import wrap_angle
 from uautopilot.methods.design import LinearDesign, lqr
+from uautopilot.methods.internal_dynamics import (
+    DesignCheck,
+    OperatingPoint,
+    check_design,
+    require_stable,
+)
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.quadrotor.allocation import (
     Allocation,
@@ -100,6 +106,28 @@ def _axis_design(q: tuple[float, ...], r: float, dt: float, integral: bool) -> L
         g = np.array([[1.0, dt], [0.0, 1.0]])
         h = np.array([[0.0], [dt]])
     return lqr(g, h, np.diag(q), np.array([[r]]), dt=dt)
+
+
+#: The axis designs' states and the row each inverts (docs/thesis.md §4.4).
+_OUTER_STATES = ("integral", "position", "velocity")
+_INNER_STATES = ("angle", "rate")
+
+
+def _check_axes(cascade: QuadrotorCascade) -> DesignCheck:
+    """Zero dynamics and loop of each axis design on its own model (the inversions cancel
+    drag, gravity, the thrust direction and the gyroscopic terms exactly, so these linear
+    axis models hold at every attitude the cascade flies). Changes nothing in the loop."""
+    reports = []
+    for label, design, names, row in (
+        ("x/y velocity", cascade.design_xy, _OUTER_STATES, 2),
+        ("z velocity", cascade.design_z, _OUTER_STATES, 2),
+        ("roll/pitch rate", cascade.design_att, _INNER_STATES, 1),
+        ("yaw rate", cascade.design_yaw, _INNER_STATES, 1),
+    ):
+        assert design.G is not None and design.H is not None
+        point = OperatingPoint(label, design.G, design.H)
+        reports.append(check_design(point, (row,), design.A_d, state_names=names))
+    return DesignCheck(tuple(reports))
 
 
 @dataclass(frozen=True)
@@ -272,6 +300,7 @@ class QuadrotorCascade:
         gains: CascadeGains | None = None,
         *,
         n_vehicles: int = 1,
+        allow_unstable_internal_dynamics: bool = False,
     ) -> None:
         self.params = params
         self.gains = gains if gains is not None else CascadeGains()
@@ -281,6 +310,12 @@ class QuadrotorCascade:
         self.design_z = _axis_design(g.q_z, g.r_z, g.dt, integral=True)
         self.design_att = _axis_design(g.q_att, g.r_att, g.dt, integral=False)
         self.design_yaw = _axis_design(g.q_yaw, g.r_yaw, g.dt, integral=False)
+        #: thesis 4.4 for the four axis loops (the velocity rows and the rate rows inverted)
+        self.internal_dynamics: DesignCheck = require_stable(
+            _check_axes(self),
+            what="QuadrotorCascade",
+            allow_unstable=bool(allow_unstable_internal_dynamics),
+        )
         self.allocator = TorquePriorityAllocator(params)
         inertia = tuple(float(i) for i in params.inertia_kg_m2)
         self.constants = CascadeConstants(
