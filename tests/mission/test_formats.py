@@ -15,6 +15,7 @@ from uautopilot.cli.mission_files import load_mission, save_mission
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.formats import dump_plan, dump_wpl, parse_plan, parse_wpl
 from uautopilot.mission.model import (
+    FenceCircle,
     HomePosition,
     MavCmd,
     MavFrame,
@@ -22,6 +23,7 @@ from uautopilot.mission.model import (
     Mission,
     MissionError,
     MissionItem,
+    RallyPoint,
     from_local,
     geodetic_to_ned,
     ned_to_geodetic,
@@ -224,11 +226,16 @@ def test_unknown_frame_names_supported_frames():
     assert err.mav_mission_result == MavMissionResult.UNSUPPORTED_FRAME
 
 
-def test_unknown_command_lists_supported():
+def test_unknown_command_named_by_name_and_number():
     err = _error(parse_wpl, wpl("1\t0\t3\t999\t0\t0\t0\t0\t47.4\t8.5\t10\t1"))
-    assert "item 1" in str(err) and "command 999 is not supported; supported:" in str(err)
-    assert "MAV_CMD_NAV_WAYPOINT (16)" in str(err)
+    assert "item 1" in str(err)
+    assert "command 999 (not a MAVLink MAV_CMD) is not supported by this autopilot" in str(err)
     assert err.mav_mission_result == MavMissionResult.UNSUPPORTED
+    err = _error(parse_wpl, wpl("1\t0\t3\t3000\t4\t0\t0\t0\t0\t0\t0\t1"))
+    assert str(err) == (
+        "line 3 (item 1): MAV_CMD_DO_VTOL_TRANSITION (3000) is not supported: this vehicle is "
+        "not a VTOL: it has no transition to make"
+    )
 
 
 def test_latitude_out_of_range():
@@ -245,9 +252,16 @@ def test_bad_header_missing_home_and_sequence():
     assert "no home line" in str(_error(parse_wpl, "QGC WPL 110\n"))
     err = _error(parse_wpl, "QGC WPL 110\n1\t0\t3\t16\t0\t0\t0\t0\t47\t8\t10\t1\n")
     assert err.line == 2 and "home with seq 0" in str(err)
-    err = _error(parse_wpl, wpl("2\t0\t3\t16\t0\t0\t0\t0\t47.4\t8.5\t10\t1"))
-    assert err.mav_mission_result == MavMissionResult.INVALID_SEQUENCE
-    assert "seq 2 out of order; expected 1" in str(err)
+    # items are numbered in file order, as MAVProxy loads them (ArduPilot's files skip numbers)
+    mission = parse_wpl(wpl("2\t0\t3\t16\t0\t0\t0\t0\t47.4\t8.5\t10\t1"))
+    assert [it.seq for it in mission.items] == [1]
+
+
+def test_wpl_home_in_frame_global_int_and_any_command():
+    text = "QGC WPL 110\r\n0\t1\t5\t22\t0\t0\t0\t0\t47.39\t8.54\t15\t1\r\n"
+    assert parse_wpl(text).home == HomePosition(47.39, 8.54, 15.0)
+    err = _error(parse_wpl, "QGC WPL 110\n0\t1\t3\t16\t0\t0\t0\t0\t47.39\t8.54\t15\t1\n")
+    assert err.field == "frame" and "MAV_FRAME_GLOBAL_RELATIVE_ALT (3)" in str(err)
 
 
 def test_bad_json_names_the_line():
@@ -271,11 +285,23 @@ def _simple(command=16, frame=3, params=(0, 0, 0, None, 47.4, 8.5, 10)):
     }
 
 
-def test_complex_item_is_rejected_by_name():
+def test_complex_item_without_generated_items_is_refused_naming_them():
     survey = {"type": "ComplexItem", "complexItemType": "survey", "version": 4}
     err = _error(parse_plan, _plan([_simple(22, params=(0, 0, 0, None, 0, 0, 10)), survey]))
-    assert str(err).startswith("item 2 (mission.items[1]): ComplexItem 'survey' is not supported")
+    assert str(err).startswith(
+        "item 2 (mission.items[1]): ComplexItem 'survey' stores no generated items "
+        "(TransectStyleComplexItem.Items is missing or empty)"
+    )
     assert err.mav_mission_result == MavMissionResult.UNSUPPORTED
+    survey["TransectStyleComplexItem"] = {
+        "Items": [_simple(), _simple(206, 2, (25, 0, 1, 0, 0, 0, 0))]
+    }
+    mission = parse_plan(_plan([_simple(22, params=(0, 0, 0, None, 0, 0, 10)), survey, _simple()]))
+    assert [it.command for it in mission.items] == [22, 16, 206, 16]
+    survey["version"] = 9
+    assert "ComplexItem 'survey' version 9 is not a layout this reader knows" in str(
+        _error(parse_plan, _plan([survey]))
+    )
 
 
 def test_plan_item_errors_name_item_and_field():
@@ -294,13 +320,56 @@ def test_plan_item_errors_name_item_and_field():
     assert "plannedHomePosition has 2 values" in str(err)
 
 
-def test_plan_with_geofence_or_rally_points_is_rejected():
+def test_plan_geofence_and_rally_points_are_loaded_and_round_trip():
     doc = json.loads(_plan([_simple()]))
-    doc["geoFence"] = {"circles": [{"circle": {"center": [47.4, 8.5], "radius": 50}}]}
-    assert "geofences are not supported" in str(_error(parse_plan, json.dumps(doc)))
-    doc["geoFence"] = {}
+    doc["geoFence"] = {
+        "circles": [{"circle": {"center": [47.4, 8.5], "radius": 50}, "inclusion": False}],
+        "polygons": [{"inclusion": True, "polygon": [[47.39, 8.54], [47.41, 8.54], [47.4, 8.56]]}],
+        "version": 2,
+    }
     doc["rallyPoints"] = {"points": [[47.4, 8.5, 10]], "version": 2}
-    assert "rally points are not supported" in str(_error(parse_plan, json.dumps(doc)))
+    mission = parse_plan(json.dumps(doc))
+    assert mission.fence.circles == (FenceCircle(47.4, 8.5, 50.0, inclusion=False),)
+    assert mission.fence.polygons[0].vertices == ((47.39, 8.54), (47.41, 8.54), (47.4, 8.56))
+    assert mission.fence.shapes == 2 and mission.rally_points == (RallyPoint(47.4, 8.5, 10.0),)
+    assert parse_plan(dump_plan(mission)) == mission
+    doc["geoFence"] = {"polygon": [[47.39, 8.54], [47.41, 8.54], [47.4, 8.56]], "version": 1}
+    assert parse_plan(json.dumps(doc)).fence.polygons[0].inclusion is True
+    doc["geoFence"] = {"circles": [{"circle": {"center": [47.4, 8.5], "radius": -5}}]}
+    assert "geoFence.circles[0]: a fence circle needs a radius > 0 m" in str(
+        _error(parse_plan, json.dumps(doc))
+    )
+
+
+def test_plan_speeds_are_kept_and_checked():
+    mission = parse_plan(_plan([_simple()], hoverSpeed=3.5, cruiseSpeed=17))
+    assert (mission.hover_speed_m_s, mission.cruise_speed_m_s) == (3.5, 17.0)
+    assert "mission.hoverSpeed = 0.0 must be a speed > 0" in str(
+        _error(parse_plan, _plan([_simple()], hoverSpeed=0))
+    )
+
+
+def test_plan_older_item_layout_coordinate_and_four_params():
+    old = {"type": "SimpleItem", "command": 16, "frame": 3, "autoContinue": True}
+    old |= {"params": [2, 0, 0, None], "coordinate": [47.4, 8.5, 12]}
+    (item,) = parse_plan(_plan([old])).items
+    assert (item.param1, item.x, item.y, item.z) == (2.0, 47.4, 8.5, 12.0)
+
+
+def test_plan_do_jump_target_is_the_doJumpId():
+    items = [_simple(22, params=(0, 0, 0, None, 47.4, 8.5, 10)), _simple(), _simple()]
+    for k, obj in enumerate(items):
+        obj["doJumpId"] = 10 + k
+    jump = _simple(177, 2, (11, 2, 0, 0, 0, 0, 0))
+    mission = parse_plan(_plan([*items, jump]))
+    assert mission.items[3].param1 == 2.0  # doJumpId 11 is the second item
+
+
+def test_plan_json_comments_are_skipped():
+    text = _plan([_simple()]).replace('"items":', '// a comment, "x": 1\n "items": /* two */')
+    assert len(parse_plan(text).items) == 1
+    err = _error(parse_plan, '{\n "fileType": "Plan" // fine\n "version": 1}')
+    assert err.line == 2 and "not valid JSON" in str(err)
 
 
 # ------------------------------------------------------------------ item validation
@@ -437,9 +506,24 @@ _rel = st.sampled_from([MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_A
 _nopos = st.sampled_from([MavFrame.MISSION, MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL])
 
 
+_ROUND_TRIP_CMDS = [
+    MavCmd.NAV_WAYPOINT,
+    MavCmd.NAV_LOITER_UNLIM,
+    MavCmd.NAV_LOITER_TIME,
+    MavCmd.NAV_RETURN_TO_LAUNCH,
+    MavCmd.NAV_LAND,
+    MavCmd.NAV_TAKEOFF,
+    MavCmd.CONDITION_YAW,
+    MavCmd.DO_CHANGE_SPEED,
+    MavCmd.DO_DIGICAM_CONTROL,
+    MavCmd.SET_CAMERA_MODE,
+    MavCmd.VIDEO_STOP_CAPTURE,
+]
+
+
 @st.composite
 def _item_fields(draw):
-    cmd = draw(st.sampled_from(list(MavCmd)))
+    cmd = draw(st.sampled_from(_ROUND_TRIP_CMDS))
     f = {
         "command": int(cmd),
         "param1": draw(_free),

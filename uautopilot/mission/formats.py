@@ -7,20 +7,29 @@ QGC WPL 110: first line ``QGC WPL 110``; then one item a line, 12 fields separat
 
     seq current frame command param1 param2 param3 param4 x(lat) y(lon) z(alt) autocontinue
 
-The first item line is home (seq 0, frame MAV_FRAME_GLOBAL, altitude AMSL), as MAVProxy and
-Mission Planner write it; items follow as seq 1, 2, .... Blank lines and ``#`` comment lines
-are skipped (pymavlink writes comments so), CRLF and trailing whitespace are accepted; anything
-else that is not a number where a number belongs is an error naming the line and the field.
-Numbers are written in the shortest form that reads back to the same double, ``nan`` for "not
-given" (as MAVProxy writes it).
+The first item line is home (seq 0, altitude above mean sea level, frame MAV_FRAME_GLOBAL (0)
+or MAV_FRAME_GLOBAL_INT (5)), as MAVProxy and Mission Planner write it; its command is not
+read (Mission Planner writes 0 or 16, MAVSDK's sample a takeoff), as MAVProxy reads it. Items
+follow and are numbered 1, 2, ... in file order, as MAVProxy loads them (ArduPilot's own
+autotest files skip a number now and then); a DO_JUMP's target is the file's number. Blank lines
+and ``#`` comment lines are skipped (pymavlink writes comments so), CRLF and any whitespace
+between fields are accepted; anything else that is not a number where a number belongs is an
+error naming the line and the field. Numbers are written in the shortest form that reads back
+to the same double, ``nan`` for "not given" (as MAVProxy writes it).
 
 QGC .plan: JSON with ``mission.plannedHomePosition`` = [lat, lon, alt AMSL] and
-``mission.items`` of ``SimpleItem`` objects whose ``params`` are [p1, p2, p3, p4, lat, lon, alt]
-(``null`` = NaN, as QGC writes it). Items get seq 1, 2, ... in list order. ``ComplexItem``
-(survey, corridor scan, structure scan) is not supported, and neither are geofences and rally
-points: a plan holding them is rejected rather than flown without them. ``cruiseSpeed`` and
-``hoverSpeed`` are QGC's planning speeds, never sent to a vehicle: they are read for their type
-only. The ``current`` flag has no place in a .plan and reads as False.
+``mission.items``; a ``SimpleItem``'s ``params`` are [p1, p2, p3, p4, lat, lon, alt] (``null`` =
+NaN, as QGC writes it), or, in the older layout (QGC 3.2 and before), 4 params and a
+``coordinate`` [lat, lon, alt]. Items get seq 1, 2, ... in order. A ``ComplexItem`` (survey,
+corridor scan) is flown from the items it stores (``TransectStyleComplexItem.Items``, what QGC
+generated and would upload); one that stores none (a survey without ``Items``, a structure
+scan, which QGC always regenerates) is refused naming what is missing. A DO_JUMP's param1 is the
+target's ``doJumpId``, turned into its seq. ``//`` and ``/* */`` comments, which jsoncpp (MAVSDK)
+reads and PX4's fw_mission.plan carries, are skipped. ``geoFence`` (polygons, circles; version 1
+and 2) and ``rallyPoints`` are loaded into the Mission (not enforced, see ``GeoFence``);
+``cruiseSpeed`` and ``hoverSpeed`` too, and the vehicles fly at them. A plan without a
+``mission`` section loads as an empty mission at DEFAULT_HOME (a fence-only plan). The
+``current`` flag has no place in a .plan and reads as False.
 """
 
 from __future__ import annotations
@@ -32,9 +41,14 @@ import re
 import numpy as np
 
 from uautopilot.mission.model import (
+    ABSOLUTE_FRAMES,
+    DEFAULT_HOME,
     GLOBAL_FRAMES,
     POSITION_COMMANDS,
     RELATIVE_FRAMES,
+    FenceCircle,
+    FencePolygon,
+    GeoFence,
     HomePosition,
     MavCmd,
     MavFrame,
@@ -42,7 +56,10 @@ from uautopilot.mission.model import (
     Mission,
     MissionError,
     MissionItem,
+    RallyPoint,
     check_item_in_mission,
+    command_name,
+    frame_name,
 )
 
 WPL_HEADER = "QGC WPL 110"
@@ -120,6 +137,7 @@ def parse_wpl(text: str) -> Mission:
         if home is None:
             home = _wpl_home(v, line_no)
             continue
+        v["seq"] = len(items) + 1  # file order, as MAVProxy numbers them
         try:
             item = MissionItem(
                 seq=v["seq"],
@@ -156,22 +174,15 @@ def _wpl_home(v: dict, line: int) -> HomePosition:
             line=line,
             field="seq",
         )
-    if v["frame"] != MavFrame.GLOBAL:
+    if v["frame"] not in ABSOLUTE_FRAMES:
         raise MissionError(
-            f"home frame {v['frame']} is not supported; home is written in MAV_FRAME_GLOBAL (0),"
-            " altitude above mean sea level",
+            f"home frame {frame_name(v['frame'])} is not supported; home is written in "
+            "MAV_FRAME_GLOBAL (0) or MAV_FRAME_GLOBAL_INT (5), altitude above mean sea level",
             line=line,
             seq=0,
             field="frame",
         )
-    # Mission Planner writes command 0 for home; pymavlink reads it as a waypoint too.
-    if v["command"] not in (0, MavCmd.NAV_WAYPOINT):
-        raise MissionError(
-            f"home command {v['command']} is not supported; home is MAV_CMD_NAV_WAYPOINT (16)",
-            line=line,
-            seq=0,
-            field="command",
-        )
+    # The command is not read (Mission Planner writes 0 or 16), as MAVProxy reads home.
     try:
         return HomePosition(lat_deg=v["x"], lon_deg=v["y"], alt_amsl_m=v["z"])
     except MissionError as exc:
@@ -208,6 +219,7 @@ def _wpl_row(values: list) -> str:
 _PLAN_PARAM_FIELDS = ("param1", "param2", "param3", "param4", "x", "y", "z")
 _QGC_ALT_RELATIVE = 1  # QGC AltitudeMode: 1 relative to launch, 2 AMSL
 _QGC_ALT_AMSL = 2
+_QGC_ALT_CALC_ABOVE_TERRAIN = 3
 _QGC_FIRMWARE_PX4 = 12  # MAV_AUTOPILOT_PX4
 _QGC_VEHICLE_QUADROTOR = 2  # MAV_TYPE_QUADROTOR
 
@@ -233,17 +245,62 @@ def _plan_number(value, where: str) -> float:
     return float(value)
 
 
+def _strip_json_comments(text: str) -> str:
+    """``text`` with // and /* */ comments outside strings blanked (line numbers kept)."""
+    out = []
+    i, n = 0, len(text)
+    in_string = False
+    while i < n:
+        c = text[i]
+        if in_string:
+            out.append(c)
+            if c == "\\" and i + 1 < n:
+                out.append(text[i + 1])
+                i += 1
+            elif c == '"':
+                in_string = False
+        elif c == '"':
+            in_string = True
+            out.append(c)
+        elif text.startswith("//", i):
+            end = text.find("\n", i)
+            i = n if end < 0 else end
+            continue
+        elif text.startswith("/*", i):
+            end = text.find("*/", i + 2)
+            end = n if end < 0 else end + 2
+            out.append("".join(ch if ch == "\n" else " " for ch in text[i:end]))
+            i = end
+            continue
+        else:
+            out.append(c)
+        i += 1
+    return "".join(out)
+
+
+def _load_json(text: str):
+    text = text.removeprefix("\ufeff")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        first = exc
+    try:  # jsoncpp (MAVSDK) reads comments, and PX4 ships a plan with one
+        return json.loads(_strip_json_comments(text))
+    except json.JSONDecodeError:
+        raise MissionError(
+            f"not valid JSON: {first.msg} (column {first.colno})", line=first.lineno
+        ) from None
+
+
+#: Survey / corridor-scan ComplexItem versions whose layout this reader knows (QGC 3.4 - 4.x).
+_TRANSECT_VERSIONS = {"survey": (3, 4, 5), "CorridorScan": (1, 2, 3)}
+
+
 def parse_plan(text: str) -> Mission:
     """Read a QGroundControl .plan (JSON) mission."""
     if not isinstance(text, str):
         raise MissionError(f"plan text must be a str, got {type(text).__name__}")
-    try:
-        doc = json.loads(text.removeprefix("\ufeff"))
-    except json.JSONDecodeError as exc:
-        raise MissionError(
-            f"not valid JSON: {exc.msg} (column {exc.colno})",
-            line=exc.lineno,
-        ) from None
+    doc = _load_json(text)
     if not isinstance(doc, dict):
         raise MissionError("a .plan file must hold a JSON object at the top")
     file_type = doc.get("fileType")
@@ -252,15 +309,23 @@ def parse_plan(text: str) -> Mission:
     version = _require(doc, "version", int, "the integer 1", where="plan")
     if version != 1:
         raise MissionError(f"plan version {version} is not supported; only version 1 is")
+    fence = _plan_fence(doc.get("geoFence"))
+    rally = _plan_rally(doc.get("rallyPoints"))
+    if "mission" not in doc:  # a fence / rally plan: nothing to fly
+        return Mission(home=DEFAULT_HOME, items=(), fence=fence, rally_points=rally)
     mission = _require(doc, "mission", dict, "an object", where="plan")
     mversion = _require(mission, "version", int, "the integer 2", where="mission")
     if mversion != 2:
         raise MissionError(
             f"mission version {mversion} is not supported; only version 2 (QGC 3.3 and later)"
         )
-    for key in ("cruiseSpeed", "hoverSpeed"):
+    speeds = {}
+    for key, name in (("cruiseSpeed", "cruise_speed_m_s"), ("hoverSpeed", "hover_speed_m_s")):
         if key in mission and mission[key] is not None:
-            _plan_number(mission[key], f"mission.{key}")
+            value = _plan_number(mission[key], f"mission.{key}")
+            if not (math.isfinite(value) and value > 0):
+                raise MissionError(f"mission.{key} = {value} must be a speed > 0 m/s")
+            speeds[name] = value
     home_list = _require(mission, "plannedHomePosition", list, "[lat, lon, alt]", where="mission")
     if len(home_list) != 3:
         raise MissionError(
@@ -276,34 +341,100 @@ def parse_plan(text: str) -> Mission:
     except MissionError as exc:
         raise exc.located(where="mission.plannedHomePosition") from None
     raw_items = _require(mission, "items", list, "a list of items", where="mission")
-    items = [_plan_item(obj, index, home) for index, obj in enumerate(raw_items)]
-    _reject_fence_and_rally(doc)
-    return Mission(home=home, items=tuple(items))
+    flat: list[tuple[dict, str]] = []  # (SimpleItem, where), complex items expanded
+    for index, obj in enumerate(raw_items):
+        flat += _plan_entries(obj, f"mission.items[{index}]", len(flat) + 1)
+    jump_ids = {}
+    for k, (obj, _) in enumerate(flat):
+        jid = obj.get("doJumpId")
+        if isinstance(jid, int) and not isinstance(jid, bool):
+            jump_ids.setdefault(jid, k + 1)
+    items = [_plan_item(obj, k, home, where, jump_ids) for k, (obj, where) in enumerate(flat)]
+    try:
+        return Mission(home=home, items=tuple(items), fence=fence, rally_points=rally, **speeds)
+    except MissionError as exc:
+        where = None if exc.seq is None else flat[exc.seq - 1][1]
+        raise exc.located(where=where) from None
 
 
-def _plan_item(obj, index: int, home: HomePosition) -> MissionItem:
-    where = f"mission.items[{index}]"
-    seq = index + 1
+def _plan_entries(obj, where: str, seq: int) -> list[tuple[dict, str]]:
+    """The SimpleItems ``obj`` stands for: itself, or a ComplexItem's stored items."""
     if not isinstance(obj, dict):
         raise MissionError("a mission item must be a JSON object", seq=seq, where=where)
     kind = obj.get("type")
-    if kind == "ComplexItem":
-        name = obj.get("complexItemType", "?")
+    if kind == "SimpleItem":
+        return [(obj, where)]
+    if kind != "ComplexItem":
         raise MissionError(
-            f"ComplexItem {name!r} is not supported (surveys and scans are out of scope); "
-            "in QGroundControl, convert it to waypoints or save a WPL file from the vehicle",
+            f"item type {kind!r} is not supported; use 'SimpleItem' or 'ComplexItem'",
+            seq=seq,
+            where=where,
+        )
+    name = obj.get("complexItemType", "?")
+    if name in _TRANSECT_VERSIONS:
+        version = obj.get("version")
+        if version not in _TRANSECT_VERSIONS[name]:
+            raise MissionError(
+                f"ComplexItem {name!r} version {version!r} is not a layout this reader knows "
+                f"(versions {', '.join(map(str, _TRANSECT_VERSIONS[name]))}, as QGroundControl "
+                "3.4 to 4.x write them)",
+                seq=seq,
+                where=where,
+            )
+        transect = obj.get("TransectStyleComplexItem")
+        stored = transect.get("Items") if isinstance(transect, dict) else None
+        if not isinstance(stored, list) or not stored:
+            raise MissionError(
+                f"ComplexItem {name!r} stores no generated items (TransectStyleComplexItem.Items "
+                "is missing or empty), and this reader does not regenerate a survey from its "
+                "polygon: open the plan in QGroundControl and save it again (QGC stores them), "
+                "or export the mission as a WPL file",
+                seq=seq,
+                where=where,
+                result=MavMissionResult.UNSUPPORTED,
+            )
+        out = []
+        for k, sub in enumerate(stored):
+            sub_where = f"{where}.TransectStyleComplexItem.Items[{k}]"
+            if not isinstance(sub, dict) or sub.get("type") != "SimpleItem":
+                raise MissionError(
+                    "a generated item must be a SimpleItem", seq=seq + k, where=sub_where
+                )
+            out.append((sub, sub_where))
+        return out
+    if name == "StructureScan":
+        raise MissionError(
+            "ComplexItem 'StructureScan' stores no generated items: QGroundControl regenerates "
+            "the scan from its polygon, layers and camera whenever it loads the plan, and this "
+            "reader does not; in QGroundControl, save the mission as a WPL file (or upload it "
+            "over MAVLink) to fly it here",
             seq=seq,
             where=where,
             result=MavMissionResult.UNSUPPORTED,
         )
-    if kind != "SimpleItem":
-        raise MissionError(
-            f"item type {kind!r} is not supported; use 'SimpleItem'", seq=seq, where=where
-        )
+    raise MissionError(
+        f"ComplexItem {name!r} is not supported (known: survey, CorridorScan, StructureScan)",
+        seq=seq,
+        where=where,
+        result=MavMissionResult.UNSUPPORTED,
+    )
+
+
+def _plan_item(obj: dict, index: int, home: HomePosition, where: str, jump_ids: dict):
+    seq = index + 1
     command = _require(obj, "command", int, "an integer MAV_CMD", where=where, seq=seq)
     frame = _require(obj, "frame", int, "an integer MAV_FRAME", where=where, seq=seq)
     auto = _require(obj, "autoContinue", bool, "true or false", where=where, seq=seq)
     params = _require(obj, "params", list, "a list of 7 numbers", where=where, seq=seq)
+    if "coordinate" in obj and len(params) == 4:  # the older layout: 4 params + coordinate
+        coordinate = _require(obj, "coordinate", list, "[lat, lon, alt]", where=where, seq=seq)
+        if len(coordinate) != 3:
+            raise MissionError(
+                f"coordinate has {len(coordinate)} values; 3 expected [lat, lon, alt]",
+                seq=seq,
+                where=where,
+            )
+        params = list(params) + list(coordinate)
     if len(params) != 7:
         raise MissionError(
             f"params has {len(params)} values; 7 expected [p1, p2, p3, p4, lat, lon, alt]",
@@ -317,6 +448,18 @@ def _plan_item(obj, index: int, home: HomePosition) -> MissionItem:
                 f"{name} = {raw!r} is not a number (or null)", seq=seq, where=where, field=name
             )
         values[name] = math.nan if raw is None else float(raw)
+    if command == MavCmd.DO_JUMP and values["param1"] in jump_ids:
+        values["param1"] = float(jump_ids[values["param1"]])  # doJumpId -> seq
+    if obj.get("AltitudeMode") == _QGC_ALT_CALC_ABOVE_TERRAIN and math.isnan(values["z"]):
+        raise MissionError(
+            f"{command_name(command)} has QGC AltitudeMode 3 (calculated above terrain) and no "
+            "calculated altitude (params[6] and AMSLAltAboveTerrain are null): QGroundControl "
+            "computes it from terrain data, which this autopilot has none of; give an altitude "
+            "relative to home, or save the plan in QGC with terrain data loaded",
+            seq=seq,
+            where=where,
+            field="z",
+        )
     try:
         item = MissionItem(seq=seq, frame=frame, command=command, autocontinue=auto, **values)
         check_item_in_mission(item, index, home)
@@ -325,23 +468,65 @@ def _plan_item(obj, index: int, home: HomePosition) -> MissionItem:
     return item
 
 
-def _reject_fence_and_rally(doc: dict) -> None:
-    fence = doc.get("geoFence") or {}
-    if isinstance(fence, dict):
-        count = sum(
-            len(fence.get(k) or ()) for k in ("circles", "polygons", "polygon") if k in fence
-        )
-        if count:
-            raise MissionError(
-                f"geoFence holds {count} shape(s): geofences are not supported yet, and a plan "
-                "is not flown without the fence it asks for; remove the fence from the plan"
+def _lat_lon(pair, where: str) -> tuple[float, float]:
+    if not (isinstance(pair, list) and len(pair) >= 2):
+        raise MissionError(f"{where} = {pair!r} must be [lat, lon]")
+    return _plan_number(pair[0], f"{where}[0]"), _plan_number(pair[1], f"{where}[1]")
+
+
+def _plan_fence(fence) -> GeoFence:
+    """geoFence: version 2 (``polygons`` and ``circles``) or version 1 (one ``polygon``)."""
+    if fence is None:
+        return GeoFence()
+    if not isinstance(fence, dict):
+        raise MissionError(f"geoFence = {fence!r} must be an object")
+    polygons, circles = [], []
+    try:
+        if fence.get("polygon"):  # version 1: one inclusion polygon of [lat, lon]
+            where = "geoFence.polygon"
+            polygons.append(
+                FencePolygon(
+                    tuple(_lat_lon(p, f"{where}[{k}]") for k, p in enumerate(fence["polygon"]))
+                )
             )
-    rally = doc.get("rallyPoints") or {}
-    if isinstance(rally, dict) and rally.get("points"):
-        raise MissionError(
-            f"rallyPoints holds {len(rally['points'])} point(s): rally points are not "
-            "supported (RTL returns to home); remove them from the plan"
-        )
+        for k, obj in enumerate(fence.get("polygons") or ()):
+            where = f"geoFence.polygons[{k}]"
+            if not isinstance(obj, dict) or not isinstance(obj.get("polygon"), list):
+                raise MissionError(f"{where} must be an object with a polygon list")
+            vertices = tuple(
+                _lat_lon(p, f"{where}.polygon[{j}]") for j, p in enumerate(obj["polygon"])
+            )
+            polygons.append(FencePolygon(vertices, bool(obj.get("inclusion", True))))
+        for k, obj in enumerate(fence.get("circles") or ()):
+            where = f"geoFence.circles[{k}]"
+            circle = obj.get("circle") if isinstance(obj, dict) else None
+            if not isinstance(circle, dict):
+                raise MissionError(f"{where} must be an object with a circle")
+            lat, lon = _lat_lon(circle.get("center"), f"{where}.circle.center")
+            radius = _plan_number(circle.get("radius"), f"{where}.circle.radius")
+            circles.append(FenceCircle(lat, lon, radius, bool(obj.get("inclusion", True))))
+    except MissionError as exc:
+        raise MissionError(f"{where}: {exc.detail}") from None
+    return GeoFence(polygons=tuple(polygons), circles=tuple(circles))
+
+
+def _plan_rally(rally) -> tuple[RallyPoint, ...]:
+    if rally is None:
+        return ()
+    if not isinstance(rally, dict):
+        raise MissionError(f"rallyPoints = {rally!r} must be an object")
+    out = []
+    for k, point in enumerate(rally.get("points") or ()):
+        where = f"rallyPoints.points[{k}]"
+        if not (isinstance(point, list) and len(point) == 3):
+            raise MissionError(f"{where} = {point!r} must be [lat, lon, alt]")
+        lat, lon = _lat_lon(point, where)
+        alt = _plan_number(point[2], f"{where}[2]")
+        try:
+            out.append(RallyPoint(lat, lon, alt))
+        except MissionError as exc:
+            raise MissionError(f"{where}: {exc.detail}") from None
+    return tuple(out)
 
 
 def _json_number(value: float):
@@ -353,15 +538,20 @@ def _json_number(value: float):
 
 
 def dump_plan(
-    mission: Mission, *, cruise_speed_m_s: float = 15.0, hover_speed_m_s: float = 5.0
+    mission: Mission,
+    *,
+    cruise_speed_m_s: float | None = None,
+    hover_speed_m_s: float | None = None,
 ) -> str:
     """Write a QGroundControl .plan (JSON, keys sorted and indented as QGC writes them).
 
-    cruise_speed_m_s, hover_speed_m_s: QGC's planning speeds (its defaults); they are not part
-    of the mission the vehicle flies (use DO_CHANGE_SPEED items for that).
+    cruise_speed_m_s, hover_speed_m_s: the planned speeds to write; None: the mission's own
+    (a speed the mission has not is left out, as QGC reads a plan without it).
     """
     if not isinstance(mission, Mission):
         raise MissionError(f"dump_plan needs a Mission, got {type(mission).__name__}")
+    cruise = mission.cruise_speed_m_s if cruise_speed_m_s is None else cruise_speed_m_s
+    hover = mission.hover_speed_m_s if hover_speed_m_s is None else hover_speed_m_s
     items = []
     for it in mission.items:
         obj = {
@@ -382,19 +572,37 @@ def dump_plan(
     h = mission.home
     doc = {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "geoFence": {
+            "circles": [
+                {
+                    "circle": {"center": [c.lat_deg, c.lon_deg], "radius": c.radius_m},
+                    "inclusion": c.inclusion,
+                    "version": 1,
+                }
+                for c in mission.fence.circles
+            ],
+            "polygons": [
+                {"inclusion": p.inclusion, "polygon": [list(v) for v in p.vertices], "version": 1}
+                for p in mission.fence.polygons
+            ],
+            "version": 2,
+        },
         "groundStation": "QGroundControl",
         "mission": {
-            "cruiseSpeed": cruise_speed_m_s,
             "firmwareType": _QGC_FIRMWARE_PX4,
             "globalPlanAltitudeMode": _QGC_ALT_RELATIVE,
-            "hoverSpeed": hover_speed_m_s,
             "items": items,
             "plannedHomePosition": [h.lat_deg, h.lon_deg, h.alt_amsl_m],
             "vehicleType": _QGC_VEHICLE_QUADROTOR,
             "version": 2,
         },
-        "rallyPoints": {"points": [], "version": 2},
+        "rallyPoints": {
+            "points": [[r.lat_deg, r.lon_deg, r.alt_m] for r in mission.rally_points],
+            "version": 2,
+        },
         "version": 1,
     }
+    for key, value in (("cruiseSpeed", cruise), ("hoverSpeed", hover)):
+        if value is not None:
+            doc["mission"][key] = value
     return json.dumps(doc, indent=4, sort_keys=True, allow_nan=False) + "\n"

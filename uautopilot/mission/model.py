@@ -34,6 +34,7 @@ import numpy as np
 
 from uautopilot.errors import InvalidInputError
 from uautopilot.geodesy import geodetic_to_ned, ned_to_geodetic
+from uautopilot.mission.mav_names import ARDUPILOT_CMD_NAMES, MAV_CMD_NAMES, MAV_FRAME_NAMES
 
 
 class MavFrame(IntEnum):
@@ -54,16 +55,73 @@ class MavFrame(IntEnum):
 
 
 class MavCmd(IntEnum):
-    """MAV_CMD numbers of the mission commands this autopilot flies."""
+    """MAV_CMD numbers of the mission commands this autopilot accepts (README: mission items).
+
+    Names as MAVLink's without the ``MAV_CMD_`` prefix; ``command_name`` names any number.
+    """
 
     NAV_WAYPOINT = 16
     NAV_LOITER_UNLIM = 17
+    NAV_LOITER_TURNS = 18
     NAV_LOITER_TIME = 19
     NAV_RETURN_TO_LAUNCH = 20
     NAV_LAND = 21
     NAV_TAKEOFF = 22
+    NAV_LOITER_TO_ALT = 31
+    NAV_SPLINE_WAYPOINT = 82
+    NAV_DELAY = 93
+    CONDITION_DELAY = 112
+    CONDITION_DISTANCE = 114
     CONDITION_YAW = 115
+    DO_JUMP = 177
     DO_CHANGE_SPEED = 178
+    DO_SET_HOME = 179
+    DO_LAND_START = 189
+    DO_SET_ROI_LOCATION = 195
+    DO_SET_ROI_NONE = 197
+    DO_SET_ROI = 201
+    DO_DIGICAM_CONFIGURE = 202
+    DO_DIGICAM_CONTROL = 203
+    DO_MOUNT_CONFIGURE = 204
+    DO_MOUNT_CONTROL = 205
+    DO_SET_CAM_TRIGG_DIST = 206
+    DO_SET_CAM_TRIGG_INTERVAL = 214
+    SET_CAMERA_MODE = 530
+    SET_CAMERA_ZOOM = 531
+    SET_CAMERA_FOCUS = 532
+    JUMP_TAG = 600
+    DO_JUMP_TAG = 601
+    DO_GIMBAL_MANAGER_PITCHYAW = 1000
+    DO_GIMBAL_MANAGER_CONFIGURE = 1001
+    IMAGE_START_CAPTURE = 2000
+    IMAGE_STOP_CAPTURE = 2001
+    VIDEO_START_CAPTURE = 2500
+    VIDEO_STOP_CAPTURE = 2501
+
+
+def command_name(command: int) -> str:
+    """``"MAV_CMD_NAV_LOITER_TURNS (18)"``: MAVLink's name and the number (the number alone
+    when MAVLink has no such command)."""
+    name = MAV_CMD_NAMES.get(command) or ARDUPILOT_CMD_NAMES.get(command)
+    return f"{name} ({command})" if name else f"command {command} (not a MAVLink MAV_CMD)"
+
+
+#: Commands a file or an upload may carry that this autopilot refuses, and why: what the
+#: vehicle would need and does not have. Any other command not in MavCmd is refused as not
+#: supported, named the same way.
+REFUSED_COMMANDS: dict[int, str] = {
+    3000: "this vehicle is not a VTOL: it has no transition to make",
+    84: "this vehicle is not a VTOL; use MAV_CMD_NAV_TAKEOFF (22)",
+    85: "this vehicle is not a VTOL; use MAV_CMD_NAV_LAND (21)",
+    208: "this vehicle carries no parachute",
+    211: "this vehicle carries no gripper",
+    94: "this vehicle carries no payload release (it has no gripper or winch)",
+    183: "this vehicle has no servo outputs for the mission to drive",
+    184: "this vehicle has no servo outputs for the mission to drive",
+    181: "this vehicle has no relays for the mission to switch",
+    182: "this vehicle has no relays for the mission to switch",
+    36: "arc waypoints are not flown by this autopilot; split the arc into waypoints",
+}
 
 
 class MavMissionResult(IntEnum):
@@ -91,18 +149,54 @@ RELATIVE_FRAMES = frozenset({MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELAT
 ABSOLUTE_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT})
 GLOBAL_FRAMES = RELATIVE_FRAMES | ABSOLUTE_FRAMES
 
-#: Commands that carry a position (x = latitude, y = longitude, z = altitude).
+TERRAIN_FRAMES = frozenset({MavFrame.GLOBAL_TERRAIN_ALT, MavFrame.GLOBAL_TERRAIN_ALT_INT})
+
+#: Navigation commands that carry a position (x = latitude, y = longitude, z = altitude).
 POSITION_COMMANDS = frozenset(
     {
         MavCmd.NAV_WAYPOINT,
         MavCmd.NAV_LOITER_UNLIM,
+        MavCmd.NAV_LOITER_TURNS,
         MavCmd.NAV_LOITER_TIME,
         MavCmd.NAV_LAND,
         MavCmd.NAV_TAKEOFF,
+        MavCmd.NAV_LOITER_TO_ALT,
+        MavCmd.NAV_SPLINE_WAYPOINT,
     }
 )
+#: DO commands whose x, y, z are a location (a region of interest, a new home).
+LOCATION_DO_COMMANDS = frozenset(
+    {MavCmd.DO_SET_ROI_LOCATION, MavCmd.DO_SET_ROI, MavCmd.DO_SET_HOME}
+)
 #: Navigation commands: the mission waits for them to finish.
-NAV_COMMANDS = POSITION_COMMANDS | {MavCmd.NAV_RETURN_TO_LAUNCH}
+NAV_COMMANDS = POSITION_COMMANDS | {MavCmd.NAV_RETURN_TO_LAUNCH, MavCmd.NAV_DELAY}
+#: Condition commands: they hold back the DO commands after them (ArduPilot's rule).
+CONDITION_COMMANDS = frozenset({MavCmd.CONDITION_DELAY, MavCmd.CONDITION_DISTANCE})
+#: Camera and gimbal commands: accepted, acted on where a camera would be, and recorded.
+CAMERA_COMMANDS = frozenset(
+    {
+        MavCmd.DO_DIGICAM_CONFIGURE,
+        MavCmd.DO_DIGICAM_CONTROL,
+        MavCmd.DO_MOUNT_CONFIGURE,
+        MavCmd.DO_MOUNT_CONTROL,
+        MavCmd.DO_SET_CAM_TRIGG_DIST,
+        MavCmd.DO_SET_CAM_TRIGG_INTERVAL,
+        MavCmd.SET_CAMERA_MODE,
+        MavCmd.SET_CAMERA_ZOOM,
+        MavCmd.SET_CAMERA_FOCUS,
+        MavCmd.DO_GIMBAL_MANAGER_PITCHYAW,
+        MavCmd.DO_GIMBAL_MANAGER_CONFIGURE,
+        MavCmd.IMAGE_START_CAPTURE,
+        MavCmd.IMAGE_STOP_CAPTURE,
+        MavCmd.VIDEO_START_CAPTURE,
+        MavCmd.VIDEO_STOP_CAPTURE,
+    }
+)
+#: Commands that use z (an altitude in the item's frame).
+ALTITUDE_COMMANDS = POSITION_COMMANDS | LOCATION_DO_COMMANDS
+
+# MAV_ROI modes (DO_SET_ROI param1).
+ROI_NONE, ROI_WPNEXT, ROI_WPINDEX, ROI_LOCATION, ROI_TARGET = 0, 1, 2, 3, 4
 
 # DO_CHANGE_SPEED param2 special values (MAVLink): -1 keeps the speed, -2 restores the default.
 SPEED_NO_CHANGE = -1.0
@@ -122,18 +216,14 @@ _FIELD_RESULT = {
 }
 
 
-def _frame_name(frame: int) -> str:
-    try:
-        return f"MAV_FRAME_{MavFrame(frame).name} ({frame})"
-    except ValueError:
-        return str(frame)
+def frame_name(frame: int) -> str:
+    """``"MAV_FRAME_GLOBAL_INT (5)"``: MAVLink's name and the number."""
+    name = MAV_FRAME_NAMES.get(frame)
+    return f"{name} ({frame})" if name else f"frame {frame} (not a MAVLink MAV_FRAME)"
 
 
-def _cmd_name(command: int) -> str:
-    try:
-        return f"MAV_CMD_{MavCmd(command).name} ({command})"
-    except ValueError:
-        return str(command)
+_frame_name = frame_name
+_cmd_name = command_name
 
 
 class MissionError(InvalidInputError):
@@ -340,7 +430,12 @@ class MissionItem:
     def has_position(self) -> bool:
         """True if x, y give a position; False for "here" (both NaN or both 0) and no-position
         commands."""
-        if self.command not in POSITION_COMMANDS:
+        if self.command in LOCATION_DO_COMMANDS:
+            if self.frame not in GLOBAL_FRAMES:
+                return False
+            if self.command == MavCmd.DO_SET_HOME and self.param1 == 1:
+                return False  # "use the current location"
+        elif self.command not in POSITION_COMMANDS:
             return False
         return not _is_here(self.x, self.y)
 
@@ -349,7 +444,20 @@ def _is_here(lat: float, lon: float) -> bool:
     return (math.isnan(lat) and math.isnan(lon)) or (lat == 0.0 and lon == 0.0)
 
 
-_SUPPORTED_CMDS = ", ".join(_cmd_name(c) for c in MavCmd)
+def _unsupported(command: int) -> str:
+    reason = REFUSED_COMMANDS.get(command)
+    if reason is not None:
+        return f"{command_name(command)} is not supported: {reason}"
+    return (
+        f"{command_name(command)} is not supported by this autopilot; the mission items it "
+        "flies are listed in the README (Mission items)"
+    )
+
+
+_GLOBAL_HINT = (
+    "use MAV_FRAME_GLOBAL_RELATIVE_ALT (3), MAV_FRAME_GLOBAL (0), "
+    "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (6) or MAV_FRAME_GLOBAL_INT (5)"
+)
 
 
 def _validate_command(item: MissionItem) -> None:
@@ -357,11 +465,8 @@ def _validate_command(item: MissionItem) -> None:
     try:
         cmd = MavCmd(item.command)
     except ValueError:
-        raise MissionError(
-            f"command {item.command} is not supported; supported: {_SUPPORTED_CMDS}",
-            seq=seq,
-            field="command",
-        ) from None
+        raise MissionError(_unsupported(item.command), seq=seq, field="command") from None
+    name = command_name(cmd)
 
     def fail(field: str, text: str) -> None:
         raise MissionError(text, seq=seq, field=field)
@@ -369,27 +474,47 @@ def _validate_command(item: MissionItem) -> None:
     def need(field: str, meaning: str) -> float:
         value = getattr(item, field)
         if math.isnan(value):
-            fail(field, f"{field} ({meaning}) is NaN; {cmd.name} needs a number here")
+            fail(field, f"{field} ({meaning}) is NaN; {name} needs a number here")
         return value
 
+    def whole(field: str, meaning: str, low: float) -> int:
+        value = need(field, meaning)
+        if value != int(value) or value < low:
+            fail(field, f"{field} ({meaning}) = {value} must be a whole number >= {low:g}")
+        return int(value)
+
+    def not_negative(field: str, meaning: str, *, nan_ok: bool = True) -> None:
+        value = getattr(item, field)
+        if math.isnan(value) and nan_ok:
+            return
+        if math.isnan(value) or value < 0:
+            fail(field, f"{field} ({meaning}) = {value} must be >= 0")
+
     # Frame.
-    if cmd in POSITION_COMMANDS:
+    uses_alt = cmd in ALTITUDE_COMMANDS
+    if item.frame in TERRAIN_FRAMES and (uses_alt or cmd == MavCmd.DO_SET_HOME):
+        fail(
+            "frame",
+            f"frame {frame_name(item.frame)} (altitude above terrain) is not supported for {name}: "
+            "this autopilot has no terrain data, so it cannot know the ground under the "
+            f"vehicle; {_GLOBAL_HINT}",
+        )
+    if cmd in POSITION_COMMANDS or (cmd in LOCATION_DO_COMMANDS and item.frame != 2):
         if item.frame not in GLOBAL_FRAMES:
             fail(
                 "frame",
-                f"frame {_frame_name(item.frame)} is not supported for {cmd.name}; use "
-                "MAV_FRAME_GLOBAL_RELATIVE_ALT (3), MAV_FRAME_GLOBAL (0), "
-                "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (6) or MAV_FRAME_GLOBAL_INT (5)",
+                f"frame {frame_name(item.frame)} is not supported for {name}; {_GLOBAL_HINT}",
             )
-    elif item.frame not in GLOBAL_FRAMES | {MavFrame.MISSION}:
+    elif item.frame not in GLOBAL_FRAMES | TERRAIN_FRAMES | {MavFrame.MISSION}:
         fail(
             "frame",
-            f"frame {_frame_name(item.frame)} is not supported for {cmd.name}; use "
-            "MAV_FRAME_MISSION (2), MAV_FRAME_GLOBAL_RELATIVE_ALT (3) or MAV_FRAME_GLOBAL (0)",
+            f"frame {frame_name(item.frame)} is not supported for {name}; use "
+            "MAV_FRAME_MISSION (2), "
+            "MAV_FRAME_GLOBAL_RELATIVE_ALT (3) or MAV_FRAME_GLOBAL (0)",
         )
 
     # Position.
-    if cmd in POSITION_COMMANDS:
+    if cmd in POSITION_COMMANDS or cmd in LOCATION_DO_COMMANDS:
         if math.isnan(item.x) != math.isnan(item.y):
             fail(
                 "x" if math.isnan(item.x) else "y",
@@ -400,10 +525,10 @@ def _validate_command(item: MissionItem) -> None:
             _check_lat_lon(item.x, item.y, seq)
 
     # Parameters.
-    if cmd == MavCmd.NAV_WAYPOINT:
+    if cmd in (MavCmd.NAV_WAYPOINT, MavCmd.NAV_SPLINE_WAYPOINT):
         if item.param1 < 0:
             fail("param1", f"hold time param1 = {item.param1} s is negative; use >= 0")
-        if item.param2 < 0:
+        if cmd == MavCmd.NAV_WAYPOINT and item.param2 < 0:
             fail(
                 "param2",
                 f"acceptance radius param2 = {item.param2} m is negative; use > 0, or 0 for "
@@ -414,6 +539,23 @@ def _validate_command(item: MissionItem) -> None:
         hold = need("param1", "loiter time, s")
         if hold < 0:
             fail("param1", f"loiter time param1 = {hold} s is negative; use >= 0")
+    elif cmd == MavCmd.NAV_LOITER_TURNS:
+        turns = need("param1", "number of turns")
+        if turns < 0:
+            fail("param1", f"turns param1 = {turns} is negative; use >= 0")
+    elif cmd == MavCmd.NAV_LOITER_TO_ALT:
+        need("z", "altitude to reach")
+    elif cmd == MavCmd.NAV_DELAY:
+        delay = need("param1", "delay, s")
+        if delay == -1:
+            fail(
+                "param1",
+                f"{name} with param1 = -1 waits for a time of day (UTC, params 2-4): this "
+                "autopilot's core has no clock of the day, only the flight's time; give the "
+                "delay in seconds",
+            )
+        if delay < 0:
+            fail("param1", f"delay param1 = {delay} s is negative; use >= 0 seconds")
     elif cmd == MavCmd.NAV_TAKEOFF:
         if item.frame in RELATIVE_FRAMES and item.z <= 0:
             fail(
@@ -421,6 +563,38 @@ def _validate_command(item: MissionItem) -> None:
                 f"takeoff altitude {item.z} m is not above home; give a positive altitude "
                 "above home, or nan for the MIS_TAKEOFF_ALT parameter",
             )
+    elif cmd in (MavCmd.CONDITION_DELAY, MavCmd.CONDITION_DISTANCE):
+        meaning = "delay, s" if cmd == MavCmd.CONDITION_DELAY else "distance, m"
+        value = need("param1", meaning)
+        if value < 0:
+            fail("param1", f"param1 ({meaning}) = {value} is negative; use >= 0")
+    elif cmd == MavCmd.DO_JUMP:
+        whole("param1", "the item number to jump to", 1)
+        whole("param2", "repeat count, -1 for ever", -1)
+    elif cmd == MavCmd.JUMP_TAG:
+        whole("param1", "tag", 0)
+    elif cmd == MavCmd.DO_JUMP_TAG:
+        whole("param1", "tag to jump to", 0)
+        whole("param2", "repeat count, -1 for ever", -1)
+    elif cmd == MavCmd.DO_SET_ROI:
+        mode = item.param1 if not math.isnan(item.param1) else ROI_LOCATION
+        if mode not in (ROI_NONE, ROI_WPNEXT, ROI_WPINDEX, ROI_LOCATION):
+            if mode == ROI_TARGET:
+                fail(
+                    "param1",
+                    f"{name} mode 4 (MAV_ROI_TARGET) points at a tracked target: this vehicle "
+                    "tracks none; use mode 3 (MAV_ROI_LOCATION) with a position",
+                )
+            fail("param1", f"ROI mode param1 = {mode} is not 0 (none), 1, 2 or 3 (MAV_ROI)")
+        if mode == ROI_WPINDEX:
+            whole("param2", "the item number to look at", 1)
+    elif cmd == MavCmd.DO_SET_CAM_TRIGG_DIST:
+        not_negative("param1", "trigger distance, m", nan_ok=False)
+    elif cmd == MavCmd.DO_SET_CAM_TRIGG_INTERVAL:
+        not_negative("param1", "trigger interval, ms", nan_ok=False)
+    elif cmd == MavCmd.IMAGE_START_CAPTURE:
+        not_negative("param2", "interval, s")
+        not_negative("param3", "number of images")
     elif cmd == MavCmd.DO_CHANGE_SPEED:
         kind = need("param1", "speed type")
         if kind not in (0.0, 1.0, 2.0, 3.0):
@@ -457,26 +631,145 @@ def _validate_command(item: MissionItem) -> None:
 
 
 @dataclass(frozen=True)
+class FencePolygon:
+    """A geofence polygon: vertices (lat_deg, lon_deg), WGS-84; inclusion: keep inside
+    (True) or outside (False)."""
+
+    vertices: tuple[tuple[float, float], ...]
+    inclusion: bool = True
+
+    def __post_init__(self) -> None:
+        vertices = tuple((float(lat), float(lon)) for lat, lon in self.vertices)
+        if len(vertices) < 3:
+            raise MissionError(f"a fence polygon needs 3 or more vertices, got {len(vertices)}")
+        for lat, lon in vertices:
+            _check_lat_lon(lat, lon, None)
+        object.__setattr__(self, "vertices", vertices)
+
+
+@dataclass(frozen=True)
+class FenceCircle:
+    """A geofence circle: centre (lat_deg, lon_deg), radius_m > 0, inclusion as FencePolygon."""
+
+    lat_deg: float
+    lon_deg: float
+    radius_m: float
+    inclusion: bool = True
+
+    def __post_init__(self) -> None:
+        _check_lat_lon(float(self.lat_deg), float(self.lon_deg), None)
+        if not (math.isfinite(self.radius_m) and self.radius_m > 0):
+            raise MissionError(f"a fence circle needs a radius > 0 m, got {self.radius_m}")
+
+
+@dataclass(frozen=True)
+class GeoFence:
+    """The geofence a plan carries. Loaded and kept with the mission (and reported); it is not
+    enforced here: the flight envelope is its own concern (issue: geofence)."""
+
+    polygons: tuple[FencePolygon, ...] = ()
+    circles: tuple[FenceCircle, ...] = ()
+
+    @property
+    def shapes(self) -> int:
+        return len(self.polygons) + len(self.circles)
+
+
+@dataclass(frozen=True)
+class RallyPoint:
+    """A rally point: lat_deg, lon_deg, alt_m in ``frame`` (relative: above home)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    frame: int = MavFrame.GLOBAL_RELATIVE_ALT
+
+    def __post_init__(self) -> None:
+        _check_lat_lon(float(self.lat_deg), float(self.lon_deg), None)
+
+
+@dataclass(frozen=True)
 class Mission:
     """A home position and the items after it (seq 1, 2, ... in order; home is seq 0).
 
     An empty item list is a valid mission (a file can be empty); the navigator refuses to fly it.
+    fence, rally_points: what a .plan's geoFence and rallyPoints sections hold (loaded, kept and
+        reported; not enforced, see GeoFence).
+    cruise_speed_m_s, hover_speed_m_s: a .plan's planned speeds (fixed wing, multicopter), or
+        None; a vehicle flies its mission at its own one unless the mission changes it.
     """
 
     home: HomePosition
     items: tuple[MissionItem, ...] = ()
+    fence: GeoFence = GeoFence()
+    rally_points: tuple[RallyPoint, ...] = ()
+    cruise_speed_m_s: float | None = None
+    hover_speed_m_s: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.home, HomePosition):
             raise MissionError(f"home must be a HomePosition, got {type(self.home).__name__}")
         items = tuple(self.items)
         object.__setattr__(self, "items", items)
+        object.__setattr__(self, "rally_points", tuple(self.rally_points))
         for index, item in enumerate(items):
             if not isinstance(item, MissionItem):
                 raise MissionError(
                     f"items[{index}] must be a MissionItem, got {type(item).__name__}"
                 )
             check_item_in_mission(item, index, self.home)
+        check_jumps(items)
+        for name in ("cruise_speed_m_s", "hover_speed_m_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise MissionError(f"{name} = {value} must be a speed > 0 m/s, or None")
+
+
+def jump_target_index(items: tuple[MissionItem, ...], index: int) -> int:
+    """Index (into items) where the DO_JUMP / DO_JUMP_TAG at ``index`` goes."""
+    item = items[index]
+    if item.command == MavCmd.DO_JUMP:
+        return int(item.param1) - 1
+    tag = int(item.param1)
+    return next(
+        k for k, it in enumerate(items) if it.command == MavCmd.JUMP_TAG and int(it.param1) == tag
+    )
+
+
+def check_jumps(items: tuple[MissionItem, ...]) -> None:
+    """Every DO_JUMP goes to an item of the mission other than itself, every DO_JUMP_TAG to a
+    JUMP_TAG of the mission, and every loop back flies a navigation item (else it would spin
+    for ever in no time at all)."""
+    tags = {int(it.param1) for it in items if it.command == MavCmd.JUMP_TAG}
+    for index, item in enumerate(items):
+        name = command_name(item.command)
+        if item.command == MavCmd.DO_JUMP:
+            target = int(item.param1)
+            if not 1 <= target <= len(items) or target == item.seq:
+                raise MissionError(
+                    f"{name} jumps to item {target}: the mission has items 1..{len(items)} and "
+                    "a jump cannot go to itself",
+                    seq=item.seq,
+                    field="param1",
+                )
+        elif item.command == MavCmd.DO_JUMP_TAG:
+            if int(item.param1) not in tags:
+                raise MissionError(
+                    f"{name} jumps to tag {int(item.param1)}, which no "
+                    f"{command_name(MavCmd.JUMP_TAG)} item of the mission carries",
+                    seq=item.seq,
+                    field="param1",
+                )
+        else:
+            continue
+        target = jump_target_index(items, index)
+        if target < index and not any(it.command in NAV_COMMANDS for it in items[target:index]):
+            raise MissionError(
+                f"{name} loops back to item {items[target].seq} with no navigation item in "
+                "between: the loop would run for ever without moving",
+                seq=item.seq,
+                field="param1",
+            )
 
 
 def check_item_in_mission(item: MissionItem, index: int, home: HomePosition) -> None:
@@ -534,14 +827,26 @@ class LocalItem:
 
 @dataclass(frozen=True)
 class LocalMission:
-    """A mission in the local NED frame, as the navigator flies it."""
+    """A mission in the local NED frame, as the navigator flies it (the planned speeds as the
+    Mission gives them)."""
 
     home: HomePosition
     items: tuple[LocalItem, ...]
+    cruise_speed_m_s: float | None = None
+    hover_speed_m_s: float | None = None
 
 
 _Z_USED = frozenset(
-    {MavCmd.NAV_WAYPOINT, MavCmd.NAV_LOITER_UNLIM, MavCmd.NAV_LOITER_TIME, MavCmd.NAV_TAKEOFF}
+    {
+        MavCmd.NAV_WAYPOINT,
+        MavCmd.NAV_LOITER_UNLIM,
+        MavCmd.NAV_LOITER_TIME,
+        MavCmd.NAV_TAKEOFF,
+        MavCmd.NAV_LOITER_TURNS,
+        MavCmd.NAV_LOITER_TO_ALT,
+        MavCmd.NAV_SPLINE_WAYPOINT,
+    }
+    | LOCATION_DO_COMMANDS
 )
 
 
@@ -549,7 +854,7 @@ def _local_item(item: MissionItem, home: HomePosition) -> LocalItem:
     north = east = down = None
     if item.has_position:
         north, east, _ = geodetic_to_ned(item.x, item.y, home.alt_amsl_m, home)
-    if item.command in _Z_USED and not math.isnan(item.z):
+    if item.command in _Z_USED and not math.isnan(item.z) and item.frame in GLOBAL_FRAMES:
         if item.frame in RELATIVE_FRAMES:
             down = -item.z
         else:
@@ -562,7 +867,10 @@ def to_local(mission: Mission) -> LocalMission:
     if not isinstance(mission, Mission):
         raise InvalidInputError(f"to_local needs a Mission, got {type(mission).__name__}")
     return LocalMission(
-        home=mission.home, items=tuple(_local_item(item, mission.home) for item in mission.items)
+        home=mission.home,
+        items=tuple(_local_item(item, mission.home) for item in mission.items),
+        cruise_speed_m_s=mission.cruise_speed_m_s,
+        hover_speed_m_s=mission.hover_speed_m_s,
     )
 
 
@@ -596,4 +904,9 @@ def from_local(local: LocalMission) -> Mission:
                 z=z,
             )
         )
-    return Mission(home=local.home, items=tuple(items))
+    return Mission(
+        home=local.home,
+        items=tuple(items),
+        cruise_speed_m_s=local.cruise_speed_m_s,
+        hover_speed_m_s=local.hover_speed_m_s,
+    )
