@@ -290,6 +290,11 @@ class LinkStats:
         ``rx_buffer_peak`` is the most it kept.
     send_errors: frames not sent: no peer yet (udpin, tcpin before accept), a full UDP socket
         buffer, an unreachable UDP destination.
+    foreign_datagrams: UDP datagrams from an address that is not the link's peer (dropped
+        unread).
+    unsigned / bad_signature / replayed: frames refused by signing: unsigned where a signature
+        is required, a wrong signature, a timestamp not newer than the stream's (or a new
+        stream over a minute behind).
     """
 
     frames_in: int = 0
@@ -304,6 +309,10 @@ class LinkStats:
     junk_bytes: int = 0
     send_errors: int = 0
     rx_buffer_peak: int = 0
+    foreign_datagrams: int = 0
+    unsigned: int = 0
+    bad_signature: int = 0
+    replayed: int = 0
 
 
 class FrameParser:

@@ -18,6 +18,7 @@ from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.mission_protocol import WireItem
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.link import Link, LossModel
+from mavlink_bridge.signing import Signing
 from uautopilot.mission.model import Mission
 
 GCS_SYSTEM_ID = 255
@@ -53,14 +54,17 @@ class GroundStation:
         timeout_s: float = 5.0,
         vehicle_name: str = "autopilot",
         loss: LossModel | None = None,
+        signing: Signing | None = None,
     ):
-        """``loss``: drop frames both ways on this side (tests of a lossy link)."""
+        """``loss``: drop frames both ways on this side (tests of a lossy link).
+        ``signing``: sign what we send and check what arrives (the vehicle's key)."""
         self.link = Link.open(
             url,
             system_id=GCS_SYSTEM_ID,
             component_id=GCS_COMPONENT_ID,
             name=vehicle_name,
             loss=loss,
+            signing=signing,
         )
         self.timeout_s = timeout_s
         self.vehicle_name = vehicle_name

@@ -6,9 +6,14 @@ Nothing else in the project imports pymavlink: build messages as
 Each UDP datagram is parsed on its own (no state carried between datagrams); a TCP stream
 keeps at most one incomplete frame (< 280 bytes) between reads.
 
-The link is sans-policy: it answers nothing (no heartbeats, no acks) and reads no clock except
-for the .tlog wall-clock timestamps. Signing is not implemented: signed frames are accepted
-without verifying the signature (as pymavlink does without a key) and we never sign.
+The link answers nothing (no heartbeats, no acks) and reads no clock except for the .tlog
+wall-clock timestamps and the signing timestamps. It does keep strangers out (docs/mavlink.md
+§12-§13): every socket binds an explicit address, 127.0.0.1 unless the URL names another; a
+``udpout`` link takes frames only from the address it sends to, a ``udpin`` link only from its
+first peer (``?peer=first``, the default), one given address (``?peer=HOST:PORT``) or anyone
+(``?peer=any``, the 16 most recently heard); with a :class:`~mavlink_bridge.signing.Signing`
+it checks every frame's signature and signs what it sends. What it refuses is counted in
+``LinkStats`` (``foreign``, ``unsigned``, ``bad_signature``, ``replayed``), never returned.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from mavlink_bridge.framing import PACK_ERRORS, FrameParser, LinkStats, mavlink, pack_plan
+from mavlink_bridge.signing import Signing, SigningVerdict
 from uautopilot.errors import InvalidInputError
 
 if TYPE_CHECKING:
@@ -109,20 +115,30 @@ class LossModel:
 @dataclass(frozen=True)
 class _Url:
     kind: str  # "udpin", "udpout", "tcpin", "tcp"
-    host: str  # resolved IPv4 address
+    host: str  # resolved IPv4 address (listen address for udpin/tcpin, destination otherwise)
     port: int
-    bind_port: int | None  # udpout ?bind=PORT
+    bind_host: str | None  # udpout ?bind=[HOST:]PORT: the local address (None: chosen)
+    bind_port: int | None  # udpout ?bind=[HOST:]PORT
+    peer: str  # udpin: "first", "any" or "fixed" (then peer_address)
+    peer_address: tuple[str, int] | None
+    trusted: bool  # ?trusted: the user vouches for this link (SETUP_SIGNING is taken on it)
 
 
 _KINDS = ("udpin", "udpout", "tcpin", "tcp")
+#: the address a listening link binds when its URL gives no host (loopback: this machine only)
+DEFAULT_LISTEN_HOST = "127.0.0.1"
+_EXAMPLES = (
+    "e.g. 'udpin:127.0.0.1:14540', 'udpin:0.0.0.0:14550?peer=first', "
+    "'udpout:127.0.0.1:14550?bind=14580', 'tcp:127.0.0.1:4560'"
+)
 
 
 def _parse_url(url: str) -> _Url:
     if not isinstance(url, str):
-        raise InvalidInputError(f"link url {url!r}: must be a string like 'udpin:0.0.0.0:14540'")
+        raise InvalidInputError(f"link url {url!r}: must be a string like 'udpin:127.0.0.1:14540'")
     usage = (
-        f"link url {url!r}: expected KIND:HOST:PORT with KIND udpin, udpout, tcpin or tcp, "
-        "e.g. 'udpin:0.0.0.0:14540', 'udpout:127.0.0.1:14550?bind=14580', 'tcp:127.0.0.1:4560'"
+        f"link url {url!r}: expected KIND:HOST:PORT[?OPTION&...] with KIND udpin, udpout, "
+        f"tcpin or tcp, {_EXAMPLES}"
     )
     kind, sep, rest = url.partition(":")
     if not sep or kind not in _KINDS:
@@ -133,28 +149,68 @@ def _parse_url(url: str) -> _Url:
     if not sep:
         raise InvalidInputError(usage)
     port = _port(port_text, url, "port")
-    bind_port = None
-    if query:
-        key, _, value = query.partition("=")
-        if key != "bind" or kind != "udpout":
+    bind_host = bind_port = peer_address = None
+    peer = "first"
+    trusted = False
+    for option in filter(None, query.split("&")):
+        key, has_value, value = option.partition("=")
+        if key == "bind" and kind == "udpout" and has_value:
+            b_host, b_sep, b_port = value.rpartition(":")
+            bind_port = _port(b_port, url, "bind port")
+            bind_host = _resolve(b_host, url) if b_sep else None
+        elif key == "peer" and kind == "udpin" and has_value:
+            if value in ("first", "any"):
+                peer = value
+            else:
+                p_host, p_sep, p_port = value.rpartition(":")
+                if not p_sep or not p_host:
+                    raise InvalidInputError(
+                        f"link url {url!r}: peer={value!r}: use first, any or HOST:PORT"
+                    )
+                peer = "fixed"
+                peer_address = (_resolve(p_host, url), _port(p_port, url, "peer port"))
+        elif key == "trusted" and value in ("", "1", "true", "yes"):
+            trusted = True
+        else:
             raise InvalidInputError(
-                f"link url {url!r}: the only option is '?bind=PORT' and only for udpout"
+                f"link url {url!r}: unknown option {option!r}; the options are "
+                "bind=[HOST:]PORT (udpout), peer=first|any|HOST:PORT (udpin) and trusted"
             )
-        bind_port = _port(value, url, "bind port")
     listening = kind in ("udpin", "tcpin")
     if not host:
         if not listening:
             raise InvalidInputError(f"link url {url!r}: {kind} needs a host to send to")
-        host = "0.0.0.0"
+        host = DEFAULT_LISTEN_HOST
     if port == 0 and not listening:
         raise InvalidInputError(f"link url {url!r}: {kind} needs a port in 1..65535")
+    return _Url(kind, _resolve(host, url), port, bind_host, bind_port, peer, peer_address, trusted)
+
+
+def _resolve(host: str, url: str) -> str:
     try:
-        address = socket.gethostbyname(host)
+        return socket.gethostbyname(host)
     except OSError as exc:
         raise InvalidInputError(
             f"link url {url!r}: cannot resolve host {host!r} ({exc}); use an IPv4 address"
         ) from exc
-    return _Url(kind, address, port, bind_port)
+
+
+def _source_address(target: tuple[str, int]) -> str:
+    """The local address this machine sends to ``target`` from: 127.0.0.1 for a loopback
+    target, else the address of the interface the route to it leaves by (never 0.0.0.0)."""
+    if target[0].startswith("127."):
+        return "127.0.0.1"
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.connect(target)  # UDP connect sends nothing: it only picks the route
+        return probe.getsockname()[0]
+    except OSError as exc:
+        raise LinkError(
+            f"no route to {target[0]}:{target[1]} ({exc.strerror or exc}); check the address, "
+            "or give the local address as ?bind=HOST:PORT"
+        ) from exc
+    finally:
+        probe.close()
 
 
 def _port(text: str, url: str, what: str) -> int:
@@ -193,7 +249,7 @@ def _bind(sock: socket.socket, host: str, port: int, proto: str) -> None:
             todo = "use a port above 1023"
         elif exc.errno == errno.EADDRNOTAVAIL:
             why = "the address is not one of this machine's"
-            todo = "use 0.0.0.0 or 127.0.0.1"
+            todo = "use 127.0.0.1 or the address of one of this machine's interfaces"
         else:
             why = exc.strerror or str(exc)
             todo = "check the address and port"
@@ -203,11 +259,15 @@ def _bind(sock: socket.socket, host: str, port: int, proto: str) -> None:
 class Link:
     """A MAVLink 2 link over UDP or TCP. Open with :meth:`Link.open`; close (or use ``with``).
 
-    URLs: ``udpin:HOST:PORT`` binds and listens, ``send`` goes to every peer heard (the 16 most
-    recent); ``udpout:HOST:PORT[?bind=PORT]`` sends to HOST:PORT from an ephemeral (or the
-    given) local port and receives whatever comes back to that port; ``tcpin:HOST:PORT``
-    listens and accepts one peer (in ``accept`` or in ``recv``); ``tcp:HOST:PORT`` connects.
-    PORT 0 for udpin/tcpin picks a free port (see ``local_address``).
+    URLs: ``udpin:HOST:PORT[?peer=first|any|HOST:PORT]`` binds HOST (127.0.0.1 if empty)
+    and listens; it takes frames from its first peer only (default), from one given address,
+    or from anyone (``any``: ``send`` goes to the 16 most recently heard);
+    ``udpout:HOST:PORT[?bind=[HOST:]PORT]`` sends to HOST:PORT from the local address facing
+    it (127.0.0.1 for a loopback target; or the one given) and takes frames only from
+    HOST:PORT; ``tcpin:HOST:PORT`` listens (127.0.0.1 if HOST is empty) and accepts one peer
+    (in ``accept`` or in ``recv``); ``tcp:HOST:PORT`` connects. PORT 0 for udpin/tcpin picks
+    a free port (see ``local_address``). Any URL may end in ``?trusted``: the user vouches for
+    the link (``trusted``; the ground-station endpoint accepts SETUP_SIGNING only there).
     """
 
     def __init__(
@@ -220,11 +280,16 @@ class Link:
         tlog: TlogWriter | None,
         loss: LossModel | None,
         send_timeout_s: float,
+        signing: Signing | None,
+        link_id: int,
     ):
         """Private: use Link.open."""
         self.url = url
         self.kind = url.kind
         self.name = name
+        self.trusted = url.trusted
+        self.signing = signing
+        self.link_id = link_id
         self.stats = LinkStats()
         self._tlog = tlog
         self._loss = loss
@@ -253,8 +318,13 @@ class Link:
         name: str | None = None,
         connect_timeout_s: float = 2.0,
         send_timeout_s: float = 2.0,
+        signing: Signing | None = None,
+        link_id: int = 0,
     ) -> Link:
         """Open a link (see the class docstring for the URL forms).
+
+        ``signing`` (shared by the links of one vehicle): check every frame received and sign
+        every frame sent while it is active; ``link_id`` (0..255) goes into our signatures.
 
         ``system_id``/``component_id`` (0..255) go into every frame sent. ``tlog`` receives every
         frame sent and received (the caller owns and closes it). ``loss`` drops frames both
@@ -263,7 +333,11 @@ class Link:
         ``send_timeout_s`` (the peer stopped reading) raises LinkError.
         """
         parsed = _parse_url(url)
-        for value, what in ((system_id, "system_id"), (component_id, "component_id")):
+        for value, what in (
+            (system_id, "system_id"),
+            (component_id, "component_id"),
+            (link_id, "link_id"),
+        ):
             if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 255:
                 raise InvalidInputError(f"{what} {value!r}: must be an integer 0..255")
         if name is not None and (not isinstance(name, str) or not name):
@@ -278,6 +352,8 @@ class Link:
             tlog=tlog,
             loss=loss,
             send_timeout_s=send_timeout_s,
+            signing=signing,
+            link_id=link_id,
         )
         if parsed.kind in ("udpin", "udpout"):
             link._open_udp()
@@ -298,8 +374,14 @@ class Link:
         if url.kind == "udpin":
             _bind(sock, url.host, url.port, "UDP")
         else:
-            _bind(sock, "0.0.0.0", url.bind_port or 0, "UDP")
-            self._target = (url.host, url.port)
+            target = (url.host, url.port)
+            try:
+                local = url.bind_host or _source_address(target)
+            except LinkError:
+                sock.close()
+                raise
+            _bind(sock, local, url.bind_port or 0, "UDP")
+            self._target = target
         sock.setblocking(False)
         self._sock = sock
         self._poll_in.register(sock.fileno(), select.POLLIN)
@@ -359,6 +441,8 @@ class Link:
         """Where ``send`` goes: udpin the peers heard (oldest first, at most 16), udpout its
         target, TCP the connected peer (or nobody)."""
         if self.kind == "udpin":
+            if self.url.peer == "fixed":
+                return [self.url.peer_address]
             return list(self._udp_peers)
         if self.kind == "udpout":
             return [self._target] if self._target is not None else []
@@ -389,11 +473,14 @@ class Link:
         """
         self.send_many((msg,))
 
-    def send_many(self, msgs: Sequence[mavlink.MAVLink_message]) -> None:
+    def send_many(
+        self, msgs: Sequence[mavlink.MAVLink_message], to: tuple[str, int] | None = None
+    ) -> None:
         """Send several messages in order, as ``send`` would one by one, except that on TCP
         they leave in one write (one segment: the peer wakes up once, not once per frame) and
         on UDP in as few datagrams as fit (``UDP_DATAGRAM_BYTES``). All are packed first, so
-        a message that cannot be packed sends none of them."""
+        a message that cannot be packed sends none of them. ``to``: only to this one of
+        ``peers`` (a reply to the peer that asked; nothing if it is not a peer)."""
         if self._closed:
             raise LinkError(f"link to {self.name} is closed; open a new one")
         seq = self._mav.seq
@@ -406,7 +493,9 @@ class Link:
         loss = self._loss
         tlog = self._tlog
         if self.kind == "udpin" or self.kind == "udpout":
-            self._send_datagrams(frames)
+            self._send_datagrams(frames, to)
+            return
+        if to is not None and to != self._remote:
             return
         if self._sock is None:
             if self._peer_closed_message is not None:
@@ -426,14 +515,16 @@ class Link:
             if tlog is not None:
                 tlog.write(raw)
 
-    def _send_datagrams(self, frames: list[bytes]) -> None:
+    def _send_datagrams(self, frames: list[bytes], to: tuple[str, int] | None = None) -> None:
         """UDP: the frames to every destination, consecutive ones sharing datagrams of up to
         ``UDP_DATAGRAM_BYTES`` (a telemetry burst costs one sendto and one wake-up of the ground
         station, not one per message; every MAVLink parser, ours too, reads all the frames of
         a datagram). The loss model still decides frame by frame, in the same order."""
         stats = self.stats
         loss = self._loss
-        destinations = list(self._udp_peers) if self.kind == "udpin" else [self._target]
+        destinations = self.peers
+        if to is not None:
+            destinations = [to] if to in destinations else []
         if not destinations:
             stats.send_errors += len(frames)  # udpin before any peer was heard
             return
@@ -468,6 +559,14 @@ class Link:
         ``msg.pack(mav)``, the link's packer leaves the message object as it is (its
         ``_header``, ``_msgbuf``, ``_crc`` describe what it was decoded from, if anything)."""
         mav = self._mav
+        signing = self.signing
+        if signing is not None and signing.active:
+            mav.signing.secret_key = signing.key
+            mav.signing.link_id = self.link_id
+            mav.signing.timestamp = signing.next_timestamp()  # pymavlink signs with it
+            mav.signing.sign_outgoing = True
+        elif mav.signing.sign_outgoing:
+            mav.signing.sign_outgoing = False
         plan = pack_plan(type(msg))
         if plan is not None and not mav.signing.sign_outgoing:
             try:
@@ -552,6 +651,7 @@ class Link:
         loss = self._loss
         tlog = self._tlog
         udpin = self.kind == "udpin"
+        signing = self.signing
         for _ in range(_DATAGRAMS_PER_RECV):
             try:
                 data, addr = sock.recvfrom(65535)
@@ -560,27 +660,61 @@ class Link:
             except ConnectionRefusedError:  # ICMP for an earlier send: nothing to read
                 continue
             stats.bytes_in += len(data)
+            peer = (addr[0], addr[1])
+            if not self._admits(peer):
+                stats.foreign_datagrams += 1
+                continue  # a stranger's datagram is not even parsed
             frames = parse(data, decode)
             if not frames:
                 continue
-            peer = (addr[0], addr[1])
-            if udpin:
-                self._remember(peer)
+            kept = 0
             for msg, raw in frames:
                 if loss is not None and loss.drop():
                     stats.dropped_by_loss += 1
                     continue
+                if signing is not None and not self._signed_ok(raw):
+                    continue
+                kept += 1
                 stats.frames_in += 1
                 if tlog is not None:
                     tlog.write(raw)
                 out.append(Received(msg, peer, raw) if decode else raw)
+            if udpin and kept:
+                self._remember(peer)
         return out
+
+    def _admits(self, peer: tuple[str, int]) -> bool:
+        """May a datagram from ``peer`` be read? udpout: only from the target; udpin: the
+        fixed peer, the first one heard (before any: everyone), or anyone."""
+        if self.kind == "udpout":
+            return peer == self._target
+        policy = self.url.peer
+        if policy == "any":
+            return True
+        if policy == "fixed":
+            return peer == self.url.peer_address
+        return not self._udp_peers or peer in self._udp_peers
+
+    def _signed_ok(self, raw: bytes) -> bool:
+        verdict = self.signing.check(raw, self)
+        if verdict.accepted:
+            return True
+        stats = self.stats
+        if verdict is SigningVerdict.UNSIGNED:
+            stats.unsigned += 1
+        elif verdict is SigningVerdict.BAD_SIGNATURE:
+            stats.bad_signature += 1
+        else:
+            stats.replayed += 1
+        return False
 
     def _remember(self, peer: tuple[str, int]) -> None:
         peers = self._udp_peers
         if peer in peers:
             peers.move_to_end(peer)
             return
+        if self.url.peer != "any" and peers:
+            return  # first / fixed: one peer
         peers[peer] = None
         if len(peers) > MAX_UDP_PEERS:
             peers.popitem(last=False)
@@ -620,6 +754,8 @@ class Link:
             for msg, raw in feed(chunk, decode):
                 if loss is not None and loss.drop():
                     stats.dropped_by_loss += 1
+                    continue
+                if self.signing is not None and not self._signed_ok(raw):
                     continue
                 stats.frames_in += 1
                 if tlog is not None:

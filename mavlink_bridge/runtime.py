@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mavlink_bridge.framing import mavlink
+from mavlink_bridge.gcs.authority import Authority, AuthorityConfig
 from mavlink_bridge.gcs.commander import Commander
 from mavlink_bridge.gcs.endpoint import DEFAULT_GCS_URLS, GroundStationEndpoint
 from mavlink_bridge.gcs.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
@@ -45,6 +46,7 @@ from mavlink_bridge.gcs.parameters import DataLinkLossAction, ParameterTable, de
 from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot, statustext
 from mavlink_bridge.hil.vehicles import CODECS
 from mavlink_bridge.link import LossModel
+from mavlink_bridge.signing import Signing, SignMode
 from mavlink_bridge.sim_link import SimulatorLink
 from mavlink_bridge.tlog import TlogWriter
 from uautopilot.errors import InvalidInputError
@@ -95,6 +97,8 @@ class RuntimeConfig:
     linearise: Callable | None = None
     #: called after each step: ``observer(time_usec, state, command, output, stack, dt)``
     observers: Sequence[Callable] = ()
+    #: who is obeyed: ground-station system ids, signing key file and mode
+    authority: AuthorityConfig = field(default_factory=AuthorityConfig)
 
     def __post_init__(self) -> None:
         try:
@@ -141,13 +145,23 @@ class AutopilotRuntime:
         )
         self.hil = CODECS[spec.name](cfg.home, params=cfg.controller_params)
         self.missions = MissionProtocol(home=cfg.home, validator=self.stack.validate)
-        self.params = ParameterTable(default_specs(cfg.navigator, CascadeGains(dt=self.dt)))
+        self.params = ParameterTable(
+            default_specs(cfg.navigator, CascadeGains(dt=self.dt), cfg.authority)
+        )
         self.telemetry = Telemetry(vehicle_type=spec.mav_type)
         self.offboard = OffboardReceiver(home=cfg.home)
         self.failsafe = GcsFailsafe()
         self.commander = Commander(
             _Vehicle(self.guidance, self.missions), self.telemetry, self.offboard
         )
+        auth = cfg.authority
+        if auth.signing_key_path is not None:
+            self.signing = Signing.from_key_file(
+                auth.signing_key_path, auth.sign_mode, allow_unsigned=auth.allow_unsigned
+            )
+        else:  # no key until a SETUP_SIGNING on a trusted link
+            self.signing = Signing(None, auth.sign_mode, allow_unsigned=auth.allow_unsigned)
+        self.authority = Authority(auth)
         self._apply_params(self.params.take_changes())
         self._tlog = TlogWriter(cfg.tlog_path) if cfg.tlog_path else None
         self._observers = tuple(cfg.observers)
@@ -163,6 +177,9 @@ class AutopilotRuntime:
             ],
             tlog=self._tlog,
             loss=LossModel(cfg.gcs_loss, cfg.gcs_loss_seed) if cfg.gcs_loss else None,
+            authority=self.authority,
+            signing=self.signing,
+            may_change_key=lambda: not self.commander.armed,
         )
         self.sim = SimulatorLink(
             cfg.sim_url, cfg.sim_timeout_s, connect_timeout_s=cfg.connect_timeout_s, home=cfg.home
@@ -246,6 +263,8 @@ class AutopilotRuntime:
         self.offboard.loss_timeout_s = float(values["COM_OF_LOSS_T"])
         self.failsafe.timeout_s = float(values["COM_DL_LOSS_T"])
         self.failsafe.action = _ACTIONS[DataLinkLossAction(int(values["NAV_DLL_ACT"]))]
+        self.authority.gcs_sysids = (int(values["MAV_GCS_SYSID"]), int(values["MAV_GCS_SYSID_HI"]))
+        self.signing.mode = SignMode(int(values["MAV_SIGN_MODE"]))
         return [
             m
             for text in self.stack.apply_params(values)

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 from mavlink_bridge.framing import mavlink
+from mavlink_bridge.gcs.authority import AuthorityConfig
 from mavlink_bridge.gcs.mission_protocol import addressed_to, sender_of, statustext
 from uautopilot.errors import DesignError, InvalidInputError
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
@@ -172,14 +173,18 @@ def _spec(name, kind, default, low, high, unit, text) -> ParamSpec:
 
 
 def default_specs(
-    navigator: NavigatorParams | None = None, gains: CascadeGains | None = None
+    navigator: NavigatorParams | None = None,
+    gains: CascadeGains | None = None,
+    authority: AuthorityConfig | None = None,
 ) -> tuple[ParamSpec, ...]:
-    """The table, with defaults taken from ``navigator`` and ``gains`` (their defaults if None).
+    """The table, with defaults taken from ``navigator``, ``gains`` and ``authority`` (their
+    defaults if None).
 
     The order is the param_index order.
     """
     n = NavigatorParams() if navigator is None else navigator
     g = CascadeGains() if gains is None else gains
+    a = AuthorityConfig() if authority is None else authority
     r, f = ParamType.REAL32, ParamType.INT32
     deg = math.degrees
     return (
@@ -234,6 +239,13 @@ def default_specs(
               "Ground-station link loss timeout (after heartbeats were seen)"),
         _spec("NAV_DLL_ACT", f, DataLinkLossAction.RETURN, 0, 3, "",
               "Link-loss action: 0 disabled, 1 hold, 2 return, 3 land (PX4 numbering)"),
+        # who may command (read by the endpoint: authority.py, signing.py)
+        _spec("MAV_GCS_SYSID", f, a.gcs_sysids[0], 1, 255, "",
+              "Lowest ground-station system id obeyed (MAVSDK 245)"),
+        _spec("MAV_GCS_SYSID_HI", f, a.gcs_sysids[1], 1, 255, "",
+              "Highest ground-station system id obeyed (QGC, MAVProxy 255)"),
+        _spec("MAV_SIGN_MODE", f, int(a.sign_mode), 0, 2, "",
+              "MAVLink 2 signing with a key: 0 off, 1 sign + accept unsigned, 2 require"),
     )  # fmt: skip
 
 
@@ -254,6 +266,14 @@ def consistent(values: ParamValues) -> None:
     why = _design_failure(to_cascade_gains(values, CascadeGains()))
     if why is not None:
         raise InvalidInputError(why)
+    names = values.names
+    if "MAV_GCS_SYSID" in names and "MAV_GCS_SYSID_HI" in names:
+        lo, hi = values["MAV_GCS_SYSID"], values["MAV_GCS_SYSID_HI"]
+        if lo > hi:
+            raise InvalidInputError(
+                f"MAV_GCS_SYSID {lo} > MAV_GCS_SYSID_HI {hi}: the obeyed ground-station ids "
+                "are the range [MAV_GCS_SYSID, MAV_GCS_SYSID_HI]"
+            )
 
 
 def _param_id(raw) -> str:

@@ -242,7 +242,8 @@ def test_truncated_frame_in_a_datagram_is_malformed_and_the_next_datagram_is_fin
     assert udpin.stats.junk_bytes == len(frame) - 3
 
 
-def test_udpin_remembers_the_most_recent_peers_and_sends_to_all_of_them(udpin):
+def test_udpin_peer_any_remembers_the_most_recent_peers_and_sends_to_all_of_them():
+    udpin = Link.open(f"udpin:{LOCAL}:0?peer=any", system_id=1, component_id=1)
     socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(MAX_UDP_PEERS + 4)]
     try:
         for sock in socks:
@@ -260,6 +261,7 @@ def test_udpin_remembers_the_most_recent_peers_and_sends_to_all_of_them(udpin):
         with pytest.raises(BlockingIOError):  # forgotten: nothing was sent to it
             socks[0].recv(512)
     finally:
+        udpin.close()
         for sock in socks:
             sock.close()
 

@@ -146,18 +146,24 @@ class InProcessAutopilot:
         loss: float = 0.0,
         loss_seed: int = 0,
         speed_factor: float = 1.0,
+        gcs_url: str | None = None,
+        authority=None,
     ):
+        """``gcs_url``: the ground-station link instead of udpout to ``gcs_port``;
+        ``authority``: an ``AuthorityConfig`` instead of the default."""
         from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
 
         self.procs = Processes(tmp)
         sim_port = free_port()
         self.procs.start_sim(sim_port, speed_factor=speed_factor)
+        extra = {} if authority is None else {"authority": authority}
         config = RuntimeConfig(
             sim_url=f"tcp:127.0.0.1:{sim_port}",
-            gcs_urls=(f"udpout:127.0.0.1:{gcs_port}",),
+            gcs_urls=(gcs_url or f"udpout:127.0.0.1:{gcs_port}",),
             home=HOME,
             gcs_loss=loss,
             gcs_loss_seed=loss_seed,
+            **extra,
         )
         try:
             self.runtime = AutopilotRuntime(config)

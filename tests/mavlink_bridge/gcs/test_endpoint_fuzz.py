@@ -45,7 +45,8 @@ from collections import Counter
 
 import pytest
 
-from mavlink_bridge.framing import mavlink
+from mavlink_bridge.framing import FrameParser, mavlink
+from mavlink_bridge.gcs.authority import AuthorityConfig
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.parameters import ParamType, encode_param_value
 from mavlink_bridge.gcs_client import GroundStation, _item_int
@@ -478,6 +479,7 @@ class Session:
         self._base_bytes = ap.gcs_link.stats.bytes_in
         self._last_hb = -math.inf
         self._gcs_mav = mavlink.MAVLink(None, 255, 190)
+        self._parser = FrameParser()
 
     def close(self) -> None:
         self.sock.close()
@@ -513,15 +515,26 @@ class Session:
             time.sleep(0.001)
 
     def replies(self, wait_s: float = 0.0) -> list:
-        """The vehicle's messages that have arrived (waiting up to ``wait_s`` for the first)."""
-        out = []
+        """The vehicle's messages to the fuzzer (answers go to whoever asked; what is
+        broadcast reaches it too, as a peer of the open link), waiting up to ``wait_s`` at the
+        ground station, which counts the vehicle's heartbeats."""
         for rx in self.gs.link.recv(wait_s):
             msg = rx.msg
-            if (msg.get_srcSystem(), msg.get_srcComponent()) != (1, 1):
-                continue
-            if msg.get_type() == "HEARTBEAT":
+            if msg.get_type() == "HEARTBEAT" and (msg.get_srcSystem(), msg.get_srcComponent()) == (
+                1,
+                1,
+            ):
                 self.heartbeats.append(time.monotonic())
-            out.append(msg)
+        out = []
+        self.sock.setblocking(False)
+        while True:
+            try:
+                data = self.sock.recv(65535)
+            except BlockingIOError:
+                break
+            for msg, _ in self._parser.parse_datagram(data):
+                if (msg.get_srcSystem(), msg.get_srcComponent()) == (1, 1):
+                    out.append(msg)
         return out
 
     def drain(self) -> Counter:
@@ -553,12 +566,19 @@ class Session:
         return None
 
 
+#: the fuzzer is let in (an open udpin, every system id it uses obeyed) so that what is tested
+#: here is what the pieces do with what they get; tests/peers/test_hostile_peers.py keeps the
+#: same frames out with the default authority
+OPEN = AuthorityConfig(gcs_sysids=(2, 255))
+
+
 @pytest.fixture
 def fuzz_target(tmp_path):
-    port = free_udp_port()
-    with InProcessAutopilot(tmp_path, port) as ap:
+    with InProcessAutopilot(
+        tmp_path, 0, gcs_url="udpin:127.0.0.1:0?peer=any", authority=OPEN
+    ) as ap:
         ap.wait_steps(10)
-        gs = GroundStation(f"udpin:127.0.0.1:{port}", timeout_s=5.0)
+        gs = GroundStation(f"udpout:127.0.0.1:{ap.gcs_link.local_address[1]}", timeout_s=5.0)
         try:
             gs.wait_heartbeat(10.0)
             gs.upload(MISSION)
@@ -729,7 +749,7 @@ def test_10000_random_and_mutated_frames_change_nothing_and_get_the_proper_answe
     assert rt.params.version == before["params_version"]
     assert rt.params.values == before["params"]
     assert rt.offboard.accepted == 0
-    assert rt.commander.ignored_not_for_us > 0
+    assert rt.authority.not_for_us >= counts["wrong target"]  # the endpoint drops them
     assert rt.offboard.rejected - offboard_rejected0 == setpoints
     assert len(upload_results) >= 8  # most MAV_MISSION_RESULTs were exercised
 
