@@ -15,9 +15,9 @@ from mavlink_bridge.link import Link
 from mavlink_bridge.signing import (
     KEY_LEN,
     NEW_STREAM_WINDOW,
-    SignMode,
     Signing,
     SigningVerdict,
+    SignMode,
     load_key_file,
     passphrase_key,
     save_key_file,
@@ -170,7 +170,7 @@ def test_key_file_problems_are_named(tmp_path):
         load_key_file(path)
     path.write_bytes(KEY)
     os.chmod(path, 0o644)
-    with pytest.raises(InvalidInputError, match="mode 0644 lets other users read.*chmod 600"):
+    with pytest.raises(InvalidInputError, match=r"mode 0644 lets other users read.*chmod 600"):
         load_key_file(path)
     os.chmod(path, 0o600)
     assert load_key_file(path) == (KEY, 0)
