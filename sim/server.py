@@ -599,19 +599,34 @@ def _serve_f16(args: argparse.Namespace, physics_hz: float, substeps: int) -> Si
 PLANTS = {"quadrotor": _serve_quadrotor, "f16": _serve_f16}
 
 
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
+class _Stopped(Exception):
+    """SIGTERM: asked to stop (by `uautopilot sitl` at the end of a flight)."""
+
+
+def _stop_once(signum, frame) -> None:
+    """The first SIGTERM or SIGINT stops the server; any later one is ignored, so that the
+    record is written and the last line printed without a traceback (a terminal's Ctrl-C and
+    the SIGTERM of `uautopilot sitl` come within milliseconds of each other)."""
+    for sig in (signal.SIGTERM, signal.SIGINT):  # a handler, not SIG_IGN: one already
+        signal.signal(sig, _ignore)  # pending would raise "ignored due to race condition"
+    raise KeyboardInterrupt if signum == signal.SIGINT else _Stopped
+
+
+def _ignore(signum, frame) -> None:
+    pass
 
 
 def main(argv: list[str] | None = None) -> int:
     """``uautopilot sim``: serve the quadrotor until --duration or until the autopilot leaves.
 
-    Returns 0 when the sim-time limit was reached, 1 when the autopilot stopped answering or
-    closed the link (the message names it), 2 on bad options.
+    Returns 0 when the sim-time limit was reached or on SIGTERM, 1 when the autopilot stopped
+    answering or closed the link (the message names it), 2 on bad options, 130 on Ctrl-C.
     """
     args = build_parser().parse_args(argv)
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _interrupt)  # stop cleanly (and write --record)
+    if threading.current_thread() is threading.main_thread():  # stop cleanly, write --record
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            if signal.getsignal(sig) is not signal.SIG_IGN:  # `sitl` starts it ignoring SIGINT
+                signal.signal(sig, _stop_once)
     spec = vehicle(args.vehicle)
     rate_hz = args.rate_hz if args.rate_hz is not None else spec.control_hz
     physics_hz = args.physics_hz if args.physics_hz is not None else spec.physics_hz
@@ -635,6 +650,11 @@ def main(argv: list[str] | None = None) -> int:
     except (InvalidInputError, LinkError) as exc:
         print(f"uautopilot sim: {exc}", file=sys.stderr)
         return 2
+    except _Stopped:  # while the plant was built (the F-16 trims for a second or two)
+        return 0
+    except KeyboardInterrupt:
+        print("uautopilot sim: interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
     with server:
         print(f"simulator listening on tcp {host}:{port}; waiting for the autopilot", flush=True)
         try:
@@ -645,8 +665,10 @@ def main(argv: list[str] | None = None) -> int:
         except AutopilotLinkError as exc:
             print(f"uautopilot sim: {exc}", file=sys.stderr)
             status = 1
+        except _Stopped:
+            status = 0
         except KeyboardInterrupt:
-            print("uautopilot sim: interrupted", file=sys.stderr)
+            print("uautopilot sim: interrupted (Ctrl-C)", file=sys.stderr)
             status = 130
         rec = server.record
         if args.record:
@@ -658,8 +680,8 @@ def main(argv: list[str] | None = None) -> int:
                 armed=rec.armed,
                 wall_time_s=server.wall_time_s,
             )
-        if rec.steps:
-            wall = max(server.wall_time_s, 1e-9)
+        if rec.steps and server.wall_time_s > 0.0:  # 0: the loop's end was never timed
+            wall = server.wall_time_s
             sim_t = rec.steps * server.dt
             x = rec.states[-1]
             print(

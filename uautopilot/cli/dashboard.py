@@ -43,7 +43,9 @@ from mavlink_bridge.dashboard import (
     run_live,
 )
 from mavlink_bridge.link import Link, LinkError
-from uautopilot.errors import UAutopilotError
+from mavlink_bridge.tlog import TlogReader
+from uautopilot.cli.paths import check_output
+from uautopilot.errors import InvalidInputError, UAutopilotError
 
 PROG = "dashboard"
 OWN_SYSTEM_ID = 255  # a ground-station system id; the dashboard only listens unless --heartbeat
@@ -126,6 +128,16 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _check_tlog(path: str) -> None:
+    """A tlog to replay must hold at least one MAVLink message (an empty or garbage file
+    would give an empty recording and exit 0)."""
+    reader = TlogReader(path)  # InvalidInputError if it cannot be read
+    if next(reader.records(), None) is None:
+        size = reader.path.stat().st_size
+        what = "it is empty" if size == 0 else f"none of its {size} bytes is a MAVLink frame"
+        raise InvalidInputError(f"{path}: no MAVLink messages in it ({what}); nothing to replay")
+
+
 def _summary(report: DashboardReport, out) -> None:
     span = ""
     if report.first_time_s is not None and report.last_time_s is not None:
@@ -162,6 +174,18 @@ def main(argv: list[str] | None = None) -> int:
     if os.environ.get("RERUN", "").lower() in ("off", "0", "false", "no"):
         print(f"{PROG}: RERUN={os.environ['RERUN']} disables rerun logging; unset it", file=err)
         return 2
+    try:  # before anything is written: a usage error (2)
+        if args.save:
+            check_output(args.save, "--save", (".rrd",))
+    except InvalidInputError as exc:
+        print(f"{PROG}: {exc}", file=err)
+        return 2
+    try:  # a log that cannot be replayed (1, as any other failure)
+        if args.tlog:
+            _check_tlog(args.tlog)
+    except InvalidInputError as exc:
+        print(f"{PROG}: {exc}", file=err)
+        return 1
     import rerun as rr  # after the checks: nothing of rerun's runs for a usage error
 
     try:

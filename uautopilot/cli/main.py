@@ -23,14 +23,19 @@ def _cmd_thesis(args: argparse.Namespace) -> int:
     return 0 if all(r.ok for r in rows) else 1
 
 
-def _vector3(text: str) -> tuple[float, float, float]:
-    try:
-        parts = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        parts = ()
-    if len(parts) != 3 or not all(math.isfinite(v) for v in parts):
-        raise argparse.ArgumentTypeError(f"{text!r}: give three numbers N,E,D, e.g. 2,0,0")
-    return parts
+def _vector3(axes: str, example: str):
+    """An argparse type: three finite numbers, its hint naming ``axes`` (e.g. "N,E,D")."""
+
+    def vector3(text: str) -> tuple[float, float, float]:
+        try:
+            parts = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            parts = ()
+        if len(parts) != 3 or not all(math.isfinite(v) for v in parts):
+            raise argparse.ArgumentTypeError(f"{text!r}: give three numbers {axes}, e.g. {example}")
+        return parts
+
+    return vector3
 
 
 def _positive(text: str) -> float:
@@ -71,6 +76,9 @@ def _cmd_fly_f16(args: argparse.Namespace) -> int:
             height_m=args.height_m, airspeed_m_s=args.airspeed, timeout_s=args.timeout
         )
         result = fly_f16_mission(mission, config)
+    except KeyboardInterrupt:
+        print("uautopilot fly: interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
     except UAutopilotError as exc:
         print(f"uautopilot fly: {exc}", file=sys.stderr)
         return 2
@@ -100,6 +108,23 @@ def _print_f16_summary(s, as_json: bool) -> int:
 
 
 def _cmd_fly(args: argparse.Namespace) -> int:
+    from uautopilot.cli.paths import check_output
+    from uautopilot.errors import UAutopilotError
+
+    try:  # before the flight: a bad path must not cost the flight
+        if args.vehicle == "f16":
+            for option, value in (("--trajectory", args.trajectory), ("--rrd", args.rrd)):
+                if value:
+                    raise UAutopilotError(
+                        f"{option} is not available for --vehicle f16 (the quadrotor only)"
+                    )
+        if args.trajectory:
+            check_output(args.trajectory, "--trajectory", (".csv", ".npz"))
+        if args.rrd:
+            check_output(args.rrd, "--rrd", (".rrd",))
+    except UAutopilotError as exc:
+        print(f"uautopilot fly: {exc}", file=sys.stderr)
+        return 2
     return {"quadrotor": _cmd_fly_quadrotor, "f16": _cmd_fly_f16}[args.vehicle](args)
 
 
@@ -107,6 +132,8 @@ def _cmd_fly_quadrotor(args: argparse.Namespace) -> int:
     from sim.flight import FlightConfig, fly_mission
     from sim.quadrotor import WindModel
     from uautopilot.cli.mission_files import load_mission
+    from uautopilot.cli.progress import FlyObserver, Progress
+    from uautopilot.cli.progress import wanted as progress_wanted
     from uautopilot.errors import UAutopilotError
     from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
@@ -130,16 +157,29 @@ def _cmd_fly_quadrotor(args: argparse.Namespace) -> int:
             wind=wind,
             timeout_s=args.timeout,
         )
+        progress = Progress("fly", len(mission.items), show=progress_wanted(args.json))
+        observers = [FlyObserver(progress)]
         recording = None
         if args.rrd:
             from mavlink_bridge.dashboard.flight_recording import FlightRecording
 
             recording = FlightRecording(args.rrd, mission, config.controller_params)
-        result = fly_mission(
-            mission, config, observer=recording.observe if recording is not None else None
-        )
-        if recording is not None:
-            recording.close()
+            observers.append(recording.observe)
+
+        def observe(*step) -> None:
+            for observer in observers:
+                observer(*step)
+
+        try:
+            result = fly_mission(mission, config, observer=observe)
+        except KeyboardInterrupt:
+            progress.close()
+            print(f"uautopilot fly: {progress.interrupted()}", file=sys.stderr)
+            return 130
+        finally:
+            progress.close()
+            if recording is not None:
+                recording.close()  # what was flown, also after Ctrl-C
         if args.trajectory:
             result.save(args.trajectory)
     except UAutopilotError as exc:
@@ -153,6 +193,8 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
     from mavlink_bridge.gcs_client import VehicleError
     from mavlink_bridge.link import LinkError
     from uautopilot.cli.mission_files import load_mission
+    from uautopilot.cli.progress import Progress
+    from uautopilot.cli.progress import wanted as progress_wanted
     from uautopilot.cli.sitl import fly_sitl, serve
     from uautopilot.errors import UAutopilotError
 
@@ -166,23 +208,40 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
             speed_factor=args.speed_factor if args.speed_factor is not None else 1.0,
             vehicle=args.vehicle,
         )
+    from uautopilot.cli.paths import check_output
+
     try:
+        if args.tlog:
+            check_output(args.tlog, "--tlog", (".tlog",))
+        if args.rrd:  # its .tlog and .controller.rrd go beside it
+            check_output(args.rrd, "--rrd", (".rrd",))
         mission = load_mission(args.mission)
         log = sys.stderr if args.verbose else None
         tlog = args.tlog
         if args.rrd and not tlog:
             tlog = str(Path(args.rrd).with_suffix(".tlog"))
-        result = fly_sitl(
-            mission,
-            speed_factor=args.speed_factor,
-            timeout_s=args.timeout,
-            tlog_path=tlog,
-            controller_rrd_path=str(Path(args.rrd).with_suffix(".controller.rrd"))
-            if args.rrd
-            else None,
-            log=log,
-            vehicle=args.vehicle,
-        )
+        # no bar over the processes' own output (--verbose)
+        show = progress_wanted(args.json) and not args.verbose
+        progress = Progress("sitl", len(mission.items), show=show)
+        try:
+            result = fly_sitl(
+                mission,
+                speed_factor=args.speed_factor,
+                timeout_s=args.timeout,
+                tlog_path=tlog,
+                controller_rrd_path=str(Path(args.rrd).with_suffix(".controller.rrd"))
+                if args.rrd
+                else None,
+                log=log,
+                vehicle=args.vehicle,
+                progress=progress.update,
+            )
+        except KeyboardInterrupt:  # fly_sitl has stopped both processes
+            progress.close()
+            print(f"uautopilot sitl: {progress.interrupted()}", file=sys.stderr)
+            return 130
+        finally:
+            progress.close()
         if args.rrd:
             from mavlink_bridge.dashboard import DashboardOptions, new_recording, replay_tlog
 
@@ -251,7 +310,11 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--control-hz", type=_positive, default=250.0, help="control rate (250)")
     fly.add_argument("--physics-hz", type=_positive, default=1000.0, help="physics rate (1000)")
     fly.add_argument(
-        "--wind", type=_vector3, default=None, metavar="N,E,D", help="constant wind in m/s, NED"
+        "--wind",
+        type=_vector3("N,E,D", "2,0,0"),
+        default=None,
+        metavar="N,E,D",
+        help="constant wind in m/s, NED",
     )
     fly.add_argument(
         "--gust-std",
@@ -269,7 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fly.add_argument(
         "--inertia-scale",
-        type=_vector3,
+        type=_vector3("X,Y,Z", "1.3,0.7,1.0"),
         default=(1.0, 1.0, 1.0),
         metavar="X,Y,Z",
         help="true inertia / the controller's, per axis",
@@ -352,16 +415,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    if argv and argv[0] in _PROGRAMS:
-        import importlib
+    try:
+        if argv and argv[0] in _PROGRAMS:
+            import importlib
 
-        return importlib.import_module(_PROGRAMS[argv[0]]).main(argv[1:])
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not hasattr(args, "func"):
-        parser.print_help()
-        return 2
-    return args.func(args)
+            return importlib.import_module(_PROGRAMS[argv[0]]).main(argv[1:])
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not hasattr(args, "func"):
+            parser.print_help()
+            return 2
+        return args.func(args)
+    except KeyboardInterrupt:  # Ctrl-C before a command's own handling (while importing)
+        name = f"uautopilot {argv[0]}" if argv else "uautopilot"
+        print(f"{name}: interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -133,33 +133,47 @@ class _Stopped(Exception):
     """SIGTERM: the process was asked to stop (by `uautopilot sitl` at the end of a flight)."""
 
 
-def _stop(signum, frame) -> None:
-    raise _Stopped
+def _stop_once(signum, frame) -> None:
+    """The first SIGTERM or SIGINT stops the loop; any later one is ignored, so that the
+    cleanup (writing --record and --tlog) runs to its end without a traceback (a terminal's
+    Ctrl-C and the SIGTERM of `uautopilot sitl` come within milliseconds of each other)."""
+    for sig in (signal.SIGTERM, signal.SIGINT):  # a handler, not SIG_IGN: one already
+        signal.signal(sig, _ignore)  # pending would raise "ignored due to race condition"
+    raise KeyboardInterrupt if signum == signal.SIGINT else _Stopped
+
+
+def _ignore(signum, frame) -> None:
+    pass
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``uautopilot run``: 0 at --duration, 1 when the simulator stops or closes, 2 bad input."""
+    """``uautopilot run``: 0 at --duration or SIGTERM, 1 when the simulator stops or closes,
+    2 bad input, 130 on Ctrl-C."""
     args = build_parser().parse_args(argv)
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _stop)  # stop cleanly (and write --record)
-    try:
-        runtime = AutopilotRuntime(runtime_config(args))
-    except (UAutopilotError, LinkError, OSError) as exc:
-        print(f"uautopilot run: {exc}", file=sys.stderr)
-        return 2
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            if signal.getsignal(sig) is not signal.SIG_IGN:  # `sitl` starts it ignoring SIGINT
+                signal.signal(sig, _stop_once)
     status = 0
     try:
-        print(f"autopilot: connecting to the simulator at {args.sim}", flush=True)
-        runtime.run()
-    except SimulatorLinkError as exc:
-        print(f"uautopilot run: {exc}", file=sys.stderr)
-        status = 1
+        try:
+            runtime = AutopilotRuntime(runtime_config(args))
+        except (UAutopilotError, LinkError, OSError) as exc:
+            print(f"uautopilot run: {exc}", file=sys.stderr)
+            return 2
+        try:
+            print(f"autopilot: connecting to the simulator at {args.sim}", flush=True)
+            runtime.run()
+        except SimulatorLinkError as exc:
+            print(f"uautopilot run: {exc}", file=sys.stderr)
+            status = 1
+        finally:
+            runtime.close()
     except _Stopped:
         status = 0
     except KeyboardInterrupt:
+        print("uautopilot run: interrupted (Ctrl-C)", file=sys.stderr)
         status = 130
-    finally:
-        runtime.close()
     return status
 
 

@@ -27,6 +27,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,9 +47,11 @@ class Stopped(VehicleError):
 
 @contextmanager
 def _stop_on_sigterm():
-    """Inside: the first SIGTERM raises ``Stopped`` (so the ``finally`` that ends the two
-    processes runs; Python's default would end this process and leave them running), later
-    ones are ignored while that happens. Only in the main thread, where signals are handled."""
+    """Inside: the first SIGTERM raises ``Stopped`` and the first Ctrl-C (SIGINT)
+    ``KeyboardInterrupt`` (so the ``finally`` that ends the two processes runs; Python's
+    default for SIGTERM would end this process and leave them running); any later signal of
+    either kind is ignored while that happens, so a second Ctrl-C cannot cut the cleanup
+    short. Only in the main thread, where signals are handled."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -58,13 +61,16 @@ def _stop_on_sigterm():
         nonlocal raised
         if not raised:
             raised = True
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
             raise Stopped("stopped by SIGTERM")
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 @dataclass(frozen=True)
@@ -82,12 +88,23 @@ def free_port(kind: int = socket.SOCK_STREAM) -> int:
         return s.getsockname()[1]
 
 
-def _python_main(module: str, args: list[str], log, cpu: int | None = None) -> subprocess.Popen:
-    # pinned after the imports: the two start-ups (~1.5 s of CPU each) still run side by side
-    pin = f"import os; os.sched_setaffinity(0, {{{cpu}}}); " if cpu is not None else ""
-    code = f"import sys; from {module} import main; {pin}sys.exit(main(sys.argv[1:]))"
+def _python_main(module: str, args: list[str], cpu: int | None = None) -> subprocess.Popen:
+    # SIGINT ignored: a Ctrl-C in the terminal reaches the whole process group, and this
+    # process ends both children itself (SIGTERM) after a Ctrl-C; interrupted on their own
+    # they printed tracebacks. Pinned after the imports: the two start-ups (~1.5 s of CPU
+    # each) still run side by side.
+    pin = f"os.sched_setaffinity(0, {{{cpu}}}); " if cpu is not None else ""
+    code = (
+        "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+        f"from {module} import main; {pin}sys.exit(main(sys.argv[1:]))"
+    )
     return subprocess.Popen(
-        [sys.executable, "-c", code, *args], stdout=log, stderr=log, stdin=subprocess.DEVNULL
+        [sys.executable, "-c", code, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        text=True,
+        errors="replace",
     )
 
 
@@ -106,29 +123,103 @@ def lockstep_cpu() -> int | None:
     return max(cpus) if cpus else None
 
 
+class _Child:
+    """One child process; threads pass its output on to ``log`` (None: dropped) and keep the
+    last lines of its stderr, which say why it failed."""
+
+    def __init__(self, name: str, command: str, proc: subprocess.Popen, log):
+        self.name, self.command, self.proc = name, command, proc
+        self.stderr_tail: deque[str] = deque(maxlen=_TAIL_LINES)
+        self._lock = threading.Lock()
+        self._log = log
+        self._threads = [
+            threading.Thread(target=self._pump, args=(proc.stdout, False), daemon=True),
+            threading.Thread(target=self._pump, args=(proc.stderr, True), daemon=True),
+        ]
+        for t in self._threads:
+            t.start()
+
+    def _pump(self, stream, keep: bool) -> None:
+        for line in stream:
+            if keep:
+                with self._lock:
+                    self.stderr_tail.append(line.rstrip("\n"))
+            if self._log is not None:
+                with self._lock:
+                    self._log.write(line)
+                    self._log.flush()
+        stream.close()
+
+    def join_output(self, timeout_s: float) -> None:
+        """Until its output is all read (it has exited), at most ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        for t in self._threads:
+            t.join(max(0.0, deadline - time.monotonic()))
+
+    def failure(self) -> str:
+        """ "the autopilot process (uautopilot run) exited with status 2: <its message>"."""
+        with self._lock:
+            lines = [line for line in self.stderr_tail if line.strip()]
+        own = [line for line in lines if line.startswith(self.command + ":")]
+        said = own[-2:] if own else lines[-2:]  # its own message, else a traceback's end
+        text = f"the {self.name} process ({self.command}) exited with status {self.proc.returncode}"
+        return text + (": " + " | ".join(said) if said else " (it printed nothing)")
+
+
+_TAIL_LINES = 20
+
+
 class _Processes:
-    """The two processes; ``check`` names one that has died. ``cpu``: run both on it."""
+    """The two processes; ``check`` names one that has died, with its own message and exit
+    status. ``cpu``: run both on it."""
 
     def __init__(self, sim_args: list[str], ap_args: list[str], log, cpu: int | None = None):
-        self.sim = _python_main("sim.server", sim_args, log, cpu)
-        self.autopilot = _python_main("uautopilot.cli.run", ap_args, log, cpu)
+        self.sim = _Child(
+            "simulator", "uautopilot sim", _python_main("sim.server", sim_args, cpu), log
+        )
+        self.autopilot = _Child(
+            "autopilot", "uautopilot run", _python_main("uautopilot.cli.run", ap_args, cpu), log
+        )
+        self.children = (self.sim, self.autopilot)
 
-    def check(self) -> None:
-        for name, proc in (("simulator", self.sim), ("autopilot", self.autopilot)):
-            code = proc.poll()
-            if code is not None:
-                raise VehicleError(f"the {name} process exited with status {code}")
+    def check(self, grace_s: float = 0.0) -> None:
+        """Raise VehicleError if a process has exited (waiting up to ``grace_s`` for one to).
+
+        The one that exited first is named first: the other usually follows it because the
+        link between them closed (given 0.5 s to do so, then both are named)."""
+        deadline = time.monotonic() + grace_s
+        while True:
+            dead = [c for c in self.children if c.proc.poll() is not None]
+            if dead or time.monotonic() >= deadline:
+                break
+            time.sleep(0.02)
+        if not dead:
+            return
+        first = dead[0] if len(dead) == 1 else None
+        others = [c for c in self.children if c is not dead[0]] if first else []
+        for c in others:  # did the other one follow it?
+            try:
+                c.proc.wait(0.5)
+            except subprocess.TimeoutExpired:
+                pass
+        for c in self.children:
+            if c.proc.poll() is not None:
+                c.join_output(2.0)
+        ordered = [first] if first else list(dead)
+        ordered += [c for c in self.children if c not in ordered and c.proc.poll() is not None]
+        raise VehicleError("; then ".join(c.failure() for c in ordered))
 
     def stop(self) -> None:
-        for proc in (self.autopilot, self.sim):
-            if proc.poll() is None:
-                proc.terminate()
-        for proc in (self.autopilot, self.sim):
+        for c in (self.autopilot, self.sim):
+            if c.proc.poll() is None:
+                c.proc.terminate()
+        for c in (self.autopilot, self.sim):
             try:
-                proc.wait(10)
+                c.proc.wait(10)
             except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(5)
+                c.proc.kill()
+                c.proc.wait(5)
+            c.join_output(2.0)
 
 
 def fly_sitl(
@@ -144,11 +235,17 @@ def fly_sitl(
     height_m: float = 3048.0,
     orbit_after_s: float = 0.5,
     one_cpu: bool = True,
+    progress=None,
 ) -> SitlResult:
     """Fly ``mission`` over MAVLink lockstep with the simulator and autopilot as processes
     (``vehicle``: "quadrotor" or "f16", see the module docstring). ``one_cpu``: run the two
     processes on one CPU when they run as fast as they can (no ``speed_factor``), see
-    ``lockstep_cpu``."""
+    ``lockstep_cpu``. ``log``: where the processes' output goes (None: kept only to name the
+    reason when one fails). ``progress(sim_time_s, items_reached)``, if given, is called as
+    the flight goes on (a few times a second).
+
+    A process that exits early is reported at once as a VehicleError with its own message and
+    exit status (not as a ground-station timeout)."""
     try:
         spec = registry.vehicle(vehicle)
     except InvalidInputError as exc:
@@ -159,51 +256,51 @@ def fly_sitl(
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         sim_rec, ap_rec = Path(tmp, "sim.npz"), Path(tmp, "autopilot.npz")
         sim_port, gcs_port = free_port(), free_port(socket.SOCK_DGRAM)
-        sim_args = [  # option=value: a negative latitude or heading is not taken for an option
-            "--port",
-            str(sim_port),
+        # every value as --option=value: a negative latitude or heading, or a path beginning
+        # with '-', is not taken for an option
+        sim_args = [
+            f"--port={sim_port}",
             f"--home={home}",
             f"--vehicle={spec.name}",
-            "--record",
-            str(sim_rec),
-            "--accept-timeout",
-            "30",
+            f"--record={sim_rec}",
+            "--accept-timeout=30",
         ]
         if f16:
             sim_args += [f"--height={float(height_m)!r}"]
             sim_args += [f"--heading-deg={_first_heading_deg(mission)!r}"]
         if speed_factor is not None:
-            sim_args += ["--speed-factor", str(speed_factor)]
+            sim_args += [f"--speed-factor={float(speed_factor)!r}"]
         ap_args = [
-            "--sim",
-            f"tcp:127.0.0.1:{sim_port}",
-            "--gcs",
-            f"udpout:127.0.0.1:{gcs_port}",
+            f"--sim=tcp:127.0.0.1:{sim_port}",
+            f"--gcs=udpout:127.0.0.1:{gcs_port}",
             f"--home={home}",
             f"--vehicle={spec.name}",
-            "--record",
-            str(ap_rec),
+            f"--record={ap_rec}",
         ]
         if tlog_path:
-            ap_args += ["--tlog", tlog_path]
+            ap_args += [f"--tlog={tlog_path}"]
         if controller_rrd_path:
-            ap_args += ["--rrd", controller_rrd_path]
+            ap_args += [f"--rrd={controller_rrd_path}"]
         gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", vehicle_name="autopilot")
+        n_items = len(mission.items)
+        report = _Reporter(gs, progress)
         with _stop_on_sigterm():
             cpu = lockstep_cpu() if one_cpu and speed_factor is None else None
-            procs = _Processes(
-                sim_args, ap_args, log if log is not None else subprocess.DEVNULL, cpu
-            )
+            procs = _Processes(sim_args, ap_args, log, cpu)
             try:
-                gs.wait_heartbeat(30.0)
-                gs.upload(mission)
-                gs.arm()
-                gs.start_mission()
-                limit = timeout_s if timeout_s is not None else 600.0
-                if f16:
-                    completed = _watch_f16(gs, procs, len(mission.items), limit, orbit_after_s)
-                else:
-                    completed = _watch(gs, procs, len(mission.items), limit)
+                try:
+                    _wait_heartbeat(gs, procs, 30.0)
+                    gs.upload(mission)
+                    gs.arm()
+                    gs.start_mission()
+                    limit = timeout_s if timeout_s is not None else 600.0
+                    if f16:
+                        completed = _watch_f16(gs, procs, n_items, limit, orbit_after_s, report)
+                    else:
+                        completed = _watch(gs, procs, n_items, limit, report)
+                except VehicleError:
+                    procs.check(grace_s=0.3)  # a process that died is the cause: name it
+                    raise
             finally:
                 procs.stop()
                 gs.close()
@@ -212,9 +309,7 @@ def fly_sitl(
     if sim is None or ap is None:
         raise VehicleError("a process ended without writing its record; see its output")
     summary = (
-        f16_summary(sim, ap, mission, completed)
-        if f16
-        else _summary(sim, ap, len(mission.items), completed)
+        f16_summary(sim, ap, mission, completed) if f16 else _summary(sim, ap, n_items, completed)
     )
     return SitlResult(
         summary=summary,
@@ -224,11 +319,41 @@ def fly_sitl(
     )
 
 
-def _watch(gs: GroundStation, procs: _Processes, n_items: int, limit_s: float) -> bool:
+class _Reporter:
+    """Calls ``progress(sim_time_s, items_reached)`` with what the ground station has seen."""
+
+    def __init__(self, gs: GroundStation, progress) -> None:
+        self._gs, self._progress = gs, progress
+
+    def __call__(self) -> None:
+        if self._progress is not None:
+            p = self._gs.progress
+            self._progress(p.time_boot_ms * 1e-3, len(p.reached))
+
+
+def _wait_heartbeat(gs: GroundStation, procs: _Processes, limit_s: float) -> None:
+    """The autopilot's first HEARTBEAT; a process that exits meanwhile is named at once."""
+    deadline = time.monotonic() + limit_s
+    while True:
+        procs.check()
+        try:
+            gs.wait_heartbeat(min(0.25, max(0.01, deadline - time.monotonic())))
+            return
+        except VehicleError:
+            if time.monotonic() >= deadline:
+                raise VehicleError(
+                    f"the autopilot sent no HEARTBEAT within {limit_s:.1f} s (both processes "
+                    "are running; run with --verbose to see their output)"
+                ) from None
+
+
+def _watch(gs: GroundStation, procs: _Processes, n_items: int, limit_s: float, report) -> bool:
     deadline = time.monotonic() + limit_s
     while time.monotonic() < deadline:
         procs.check()
-        if gs.watch_mission(n_items, 0.5):
+        done = gs.watch_mission(n_items, 0.25)
+        report()
+        if done:
             return True
     return False
 
@@ -242,7 +367,12 @@ def _first_heading_deg(mission: Mission) -> float:
 
 
 def _watch_f16(
-    gs: GroundStation, procs: _Processes, n_items: int, limit_s: float, orbit_after_s: float
+    gs: GroundStation,
+    procs: _Processes,
+    n_items: int,
+    limit_s: float,
+    orbit_after_s: float,
+    report,
 ) -> bool:
     """Until the last item is reached (then ``orbit_after_s`` more of the orbit), or timeout."""
     deadline = time.monotonic() + limit_s
@@ -250,10 +380,12 @@ def _watch_f16(
     while time.monotonic() < deadline:
         procs.check()
         gs.watch_mission(n_items, 0.2)  # pumps the progress; the F-16 never disarms
+        report()
         if (n_items - 1) in p.reached:
             end = time.monotonic() + orbit_after_s
             while time.monotonic() < end:
                 gs.watch_mission(n_items, 0.05)
+            report()
             return True
     return False
 
@@ -369,28 +501,39 @@ def serve(
     log=None,
     vehicle: str = registry.DEFAULT,
 ) -> int:
-    """Run both processes for an external ground station until one of them ends (returns 1)
-    or Ctrl-C / SIGTERM (returns 0); both are ended before it returns."""
+    """Run both processes for an external ground station until one of them ends (returns 1,
+    naming it with its message), SIGTERM (returns 0) or Ctrl-C (returns 130, after one line
+    saying so); both are ended before it returns. ``log``: where their output goes (default:
+    this process's stderr)."""
     spec = registry.vehicle(vehicle)
-    sim_args = ["--port", str(sim_port), f"--vehicle={spec.name}"]
-    ap_args = ["--sim", f"tcp:127.0.0.1:{sim_port}", f"--vehicle={spec.name}"]
+    sim_args = [f"--port={sim_port}", f"--vehicle={spec.name}"]
+    ap_args = [f"--sim=tcp:127.0.0.1:{sim_port}", f"--vehicle={spec.name}"]
     if home:
         sim_args += [f"--home={home}"]
         ap_args += [f"--home={home}"]
     if speed_factor is not None:
-        sim_args += ["--speed-factor", str(speed_factor)]
+        sim_args += [f"--speed-factor={float(speed_factor)!r}"]
     for url in gcs_urls:
-        ap_args += ["--gcs", url]
+        ap_args += [f"--gcs={url}"]
+    t0 = time.monotonic()
     with _stop_on_sigterm():
-        procs = _Processes(sim_args, ap_args, log)
+        procs = _Processes(sim_args, ap_args, log if log is not None else sys.stderr)
         try:
             while True:
                 procs.check()
                 time.sleep(0.2)
-        except (KeyboardInterrupt, Stopped):
-            return 0
+        except Stopped:
+            status, said = 0, None
+        except KeyboardInterrupt:
+            status = 130
+            said = (
+                f"interrupted (Ctrl-C) after {time.monotonic() - t0:.0f} s; simulator and "
+                "autopilot stopped"
+            )
         except VehicleError as exc:
-            print(f"uautopilot sitl: {exc}", file=sys.stderr)
-            return 1
+            status, said = 1, str(exc)
         finally:
             procs.stop()
+    if said:  # after the processes' last words
+        print(f"uautopilot sitl: {said}", file=sys.stderr)
+    return status
