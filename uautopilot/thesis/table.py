@@ -17,6 +17,7 @@ CASE_MODULES = (
     "uautopilot.thesis.cases.hammerstein_robust",
     "uautopilot.thesis.cases.ch4_siso",
     "uautopilot.thesis.cases.f16_case3",
+    "uautopilot.thesis.cases.stability",
     "uautopilot.thesis.cases.quadrotor_ch5",
     "uautopilot.thesis.cases.pendulum",
 )

@@ -27,6 +27,7 @@ case II's reproduces, and the settling times (13 s, 15 s) are not reproducible.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -34,6 +35,7 @@ import numpy as np
 
 from uautopilot.errors import InvalidInputError
 from uautopilot.methods.design import LinearDesign, companion
+from uautopilot.methods.internal_dynamics import OperatingPoint
 from uautopilot.methods.ustatespace import UStateSpaceController, UStateSpaceModel
 from uautopilot.thesis.report import ReportRow
 
@@ -41,6 +43,7 @@ __all__ = [
     "CHARACTERISTIC_POLYNOMIAL",
     "X0",
     "CaseRun",
+    "case_jacobians",
     "case_one_model",
     "case_one_step",
     "case_two_model",
@@ -102,9 +105,29 @@ def case_two_model() -> UStateSpaceModel:
 
 
 def controller(case: Case) -> UStateSpaceController:
-    """The U-state-space controller of case I or II in the thesis form (setpoint w = [0])."""
+    """The U-state-space controller of case I or II in the thesis form (setpoint w = [0]).
+
+    Its internal dynamics are checked on the plant linearised at the set point x = 0 (the
+    companion design carries no model of row x1; docs/thesis.md §4.4)."""
     model = _pick(case)[0]
-    return UStateSpaceController(model, desired_loop(), form="thesis")
+    return UStateSpaceController(
+        model, desired_loop(), form="thesis", operating_points=(_origin(case),)
+    )
+
+
+def _origin(case: Case) -> OperatingPoint:
+    return OperatingPoint("x = 0", *case_jacobians(case, 0.0, 0.0))
+
+
+def case_jacobians(case: Case, x1: float, x2: float) -> tuple[np.ndarray, np.ndarray]:
+    """(G, H) of case I (4.37) or II (4.42) at x = [x1, x2], u = 0, in closed form."""
+    _pick(case)  # refuses anything but "I" and "II"
+    if case == "I":  # x1+ = x1^2 + x2, x2+ = x2 cos x1 + u
+        G = np.array([[2.0 * x1, 1.0], [-x2 * math.sin(x1), math.cos(x1)]])
+        return G, np.array([[0.0], [1.0]])
+    # x1+ = -x1 + x2 + sin x1, x2+ = x2 - x2 cos x1 + cos(2 x1) u
+    G = np.array([[math.cos(x1) - 1.0, 1.0], [x2 * math.sin(x1), 1.0 - math.cos(x1)]])
+    return G, np.array([[0.0], [math.cos(2.0 * x1)]])
 
 
 def _pick(case: Case):
@@ -128,8 +151,8 @@ class CaseRun:
 
 def simulate(case: Case, n_steps: int = 30, x0=X0) -> CaseRun:
     """Run case I or II for ``n_steps`` samples from ``x0`` (thesis form, w = 0)."""
-    model, plant = _pick(case)
-    ctrl = UStateSpaceController(model, desired_loop(), form="thesis")
+    plant = _pick(case)[1]
+    ctrl = controller(case)
     x = np.array(x0, dtype=float)
     xs, xds, us, l1s = [x.copy()], [], [], []
     for _ in range(n_steps):
