@@ -19,6 +19,7 @@ from mavlink_bridge.gcs.mission_protocol import WireItem
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.link import Link, LossModel
 from mavlink_bridge.signing import Signing
+from mavlink_bridge.tlog import TlogWriter
 from uautopilot.mission.model import Mission
 
 GCS_SYSTEM_ID = 255
@@ -55,9 +56,11 @@ class GroundStation:
         vehicle_name: str = "autopilot",
         loss: LossModel | None = None,
         signing: Signing | None = None,
+        tlog: TlogWriter | None = None,
     ):
         """``loss``: drop frames both ways on this side (tests of a lossy link).
-        ``signing``: sign what we send and check what arrives (the vehicle's key)."""
+        ``signing``: sign what we send and check what arrives (the vehicle's key).
+        ``tlog``: every frame sent and received (the caller closes it)."""
         self.link = Link.open(
             url,
             system_id=GCS_SYSTEM_ID,
@@ -65,6 +68,7 @@ class GroundStation:
             name=vehicle_name,
             loss=loss,
             signing=signing,
+            tlog=tlog,
         )
         self.timeout_s = timeout_s
         self.vehicle_name = vehicle_name

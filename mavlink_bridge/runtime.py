@@ -31,6 +31,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -155,12 +156,15 @@ class AutopilotRuntime:
             _Vehicle(self.guidance, self.missions), self.telemetry, self.offboard
         )
         auth = cfg.authority
-        if auth.signing_key_path is not None:
+        key_path = auth.signing_key_path
+        if key_path is not None and Path(key_path).exists():
             self.signing = Signing.from_key_file(
-                auth.signing_key_path, auth.sign_mode, allow_unsigned=auth.allow_unsigned
+                key_path, auth.sign_mode, allow_unsigned=auth.allow_unsigned
             )
-        else:  # no key until a SETUP_SIGNING on a trusted link
-            self.signing = Signing(None, auth.sign_mode, allow_unsigned=auth.allow_unsigned)
+        else:  # no key until a SETUP_SIGNING on a trusted link (saved to key_path, if any)
+            self.signing = Signing(
+                None, auth.sign_mode, allow_unsigned=auth.allow_unsigned, key_path=key_path
+            )
         self.authority = Authority(auth)
         self._apply_params(self.params.take_changes())
         self._tlog = TlogWriter(cfg.tlog_path) if cfg.tlog_path else None

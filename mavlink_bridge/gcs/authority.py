@@ -60,8 +60,9 @@ class AuthorityConfig:
     gcs_sysids: tuple[int, int] = DEFAULT_GCS_SYSIDS
     #: MAV_SIGN_MODE once a key is there (no key: nothing is signed or checked)
     sign_mode: SignMode = SignMode.REQUIRE
-    #: key file (32-byte key [+ 8-byte timestamp], mode 0600): loaded at start, SETUP_SIGNING
-    #: and the timestamp saved to it. None: no key until a SETUP_SIGNING on a trusted link.
+    #: key file (32-byte key [+ 8-byte timestamp], mode 0600): loaded at start if it exists,
+    #: a SETUP_SIGNING key and the timestamp saved to it. None: a SETUP_SIGNING key (on a
+    #: trusted link) is kept in memory only.
     signing_key_path: str | None = None
     allow_unsigned: tuple[str, ...] = tuple(sorted(DEFAULT_ALLOW_UNSIGNED))
 
