@@ -63,9 +63,9 @@ class Progress:
                 unit="item",
                 delay=DELAY_S,
                 file=sys.stderr if stream is None else stream,
-                bar_format="{desc}: {n_fmt}/{total_fmt} items {bar} {postfix}"
+                bar_format="{desc}: {n_fmt}/{total_fmt} items |{bar}|{postfix}"
                 if items_total is not None
-                else "{desc}: {postfix}",
+                else "{desc}{postfix}",
                 leave=False,
                 dynamic_ncols=True,
             )

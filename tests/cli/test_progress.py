@@ -1,0 +1,89 @@
+"""The progress bar: on a terminal it shows sim time, items reached and the real-time factor;
+with --json, or when the output is not a terminal, nothing but the result is printed
+(issue 12, deliverable 4). The terminal is a pseudo-terminal (stdout and stderr both on it)."""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import pty
+import select
+import struct
+import subprocess
+import sys
+import termios
+import time
+
+import pytest
+
+from tests.support.common import MISSIONS, REPO
+
+BOX = str(MISSIONS / "box_20m.plan")
+HOVER = str(MISSIONS / "takeoff_hover_land.waypoints")
+UAUTOPILOT = [sys.executable, "-m", "uautopilot"]
+
+
+def _on_a_terminal(argv: list[str], limit_s: float) -> tuple[int, str]:
+    """Run ``argv`` with stdout and stderr on a pseudo-terminal; (exit status, all it wrote)."""
+    master, slave = pty.openpty()
+    # a terminal of 30 x 120 characters (a new pty has 0 columns: nothing fits)
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 120, 0, 0))
+    proc = subprocess.Popen(
+        argv, stdin=subprocess.DEVNULL, stdout=slave, stderr=slave, cwd=REPO, close_fds=True
+    )
+    os.close(slave)
+    chunks = []
+    deadline = time.monotonic() + limit_s
+    try:
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([master], [], [], 0.2)
+            if ready:
+                try:
+                    data = os.read(master, 65536)
+                except OSError:  # EIO: the child closed its side
+                    break
+                if not data:
+                    break
+                chunks.append(data)
+            elif proc.poll() is not None:
+                break
+        code = proc.wait(max(1.0, deadline - time.monotonic()))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+        os.close(master)
+    return code, b"".join(chunks).decode(errors="replace")
+
+
+def test_fly_on_a_terminal_shows_sim_time_items_and_real_time_factor():
+    code, out = _on_a_terminal([*UAUTOPILOT, "fly", BOX], 120.0)
+    assert code == 0, out
+    assert "fly: " in out and "/8 items" in out  # the bar's label and item count
+    assert "sim time" in out and "x real time" in out
+    assert "mission completed" in out  # then the summary
+
+
+def test_fly_json_on_a_terminal_prints_only_the_json():
+    code, out = _on_a_terminal([*UAUTOPILOT, "fly", BOX, "--json"], 120.0)
+    assert code == 0, out
+    assert "sim time" not in out and "items" not in out.replace('"items_', "")
+    assert json.loads(out.strip())["completed"] is True
+
+
+def test_fly_not_on_a_terminal_prints_no_bar_and_the_same_figures():
+    out = subprocess.run(
+        [*UAUTOPILOT, "fly", BOX, "--json"], capture_output=True, text=True, timeout=120, cwd=REPO
+    )
+    assert out.returncode == 0 and out.stderr == ""
+    # the flight is the same as before the progress observer was added
+    assert json.loads(out.stdout)["cross_track_rms_m"] == 0.01606609931898031
+
+
+@pytest.mark.slow
+def test_sitl_on_a_terminal_shows_the_progress():
+    code, out = _on_a_terminal([*UAUTOPILOT, "sitl", HOVER], 120.0)
+    assert code == 0, out
+    assert "sitl: " in out and "/3 items" in out and "sim time" in out
+    assert "mission completed" in out
