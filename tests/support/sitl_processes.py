@@ -55,10 +55,18 @@ class Processes:
         return self.start("sim", argv)
 
     def start_autopilot(
-        self, sim_port: int, gcs_port: int, *, timeout_s: float | None = None
+        self,
+        sim_port: int,
+        gcs_port: int,
+        *,
+        timeout_s: float | None = None,
+        gcs_url: str | None = None,
+        extra: tuple[str, ...] = (),
     ) -> subprocess.Popen:
+        """``gcs_url``: instead of udpout to ``gcs_port``; ``extra``: more arguments."""
         argv = [sys.executable, "-m", "uautopilot", "run", "--sim", f"tcp:127.0.0.1:{sim_port}"]
-        argv += ["--gcs", f"udpout:127.0.0.1:{gcs_port}", "--home", HOME_ARG]
+        gcs = gcs_url or f"udpout:127.0.0.1:{gcs_port}"
+        argv += [f"--gcs={gcs}", "--home", HOME_ARG, *extra]
         if timeout_s is not None:
             argv += ["--timeout", str(timeout_s)]
         return self.start("autopilot", argv)

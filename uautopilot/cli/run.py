@@ -13,9 +13,11 @@ import signal
 import sys
 import threading
 
+from mavlink_bridge.gcs.authority import DEFAULT_GCS_SYSIDS, AuthorityConfig, parse_sysid_range
 from mavlink_bridge.gcs.endpoint import DEFAULT_GCS_URLS
 from mavlink_bridge.link import LinkError
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
+from mavlink_bridge.signing import DEFAULT_ALLOW_UNSIGNED, SignMode
 from mavlink_bridge.sim_link import SimulatorLinkError
 from uautopilot.errors import UAutopilotError
 from uautopilot.mission.model import DEFAULT_HOME, parse_home
@@ -28,8 +30,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="uautopilot run",
         description="The offboard autopilot: connects to the simulator (`uautopilot sim`) "
-        "and serves ground stations over MAVLink (UDP to 127.0.0.1:14550 and :14540, "
-        "answering whoever talks to it).",
+        "and serves ground stations over MAVLink (UDP to 127.0.0.1:14550 and :14540). "
+        "Every socket binds 127.0.0.1 unless its URL names another address; a udpout link "
+        "hears only the address it sends to, a udpin link its first peer (?peer=any for "
+        "everyone, ?peer=HOST:PORT for one); only ground-station system ids in --gcs-sysids "
+        "are obeyed. See README, Security.",
     )
     p.add_argument("--sim", default="tcp:127.0.0.1:4560", help="simulator link URL")
     p.add_argument(
@@ -38,7 +43,35 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="URL",
         help="ground-station link (repeatable; default udpout:127.0.0.1:14550 "
-        "and udpout:127.0.0.1:14540)",
+        "and udpout:127.0.0.1:14540); end it in ?trusted to accept SETUP_SIGNING on it",
+    )
+    p.add_argument(
+        "--gcs-sysids",
+        type=argparse_type(parse_sysid_range),
+        default=DEFAULT_GCS_SYSIDS,
+        metavar="LOW-HIGH",
+        help="ground-station system ids obeyed (MAV_GCS_SYSID.._HI; default 245-255: "
+        "MAVSDK 245, QGroundControl and MAVProxy 255)",
+    )
+    p.add_argument(
+        "--signing-key",
+        default=None,
+        metavar="FILE",
+        help="MAVLink 2 signing key file: 32 bytes (+ the 8-byte timestamp we save), mode "
+        "0600; if it does not exist yet, a SETUP_SIGNING on a ?trusted link writes it",
+    )
+    p.add_argument(
+        "--signing-mode",
+        choices=[m.name.lower() for m in SignMode],
+        default="require",
+        help="with a key: off, sign (sign ours, accept unsigned) or require (only signed "
+        "frames are obeyed; default)",
+    )
+    p.add_argument(
+        "--signing-allow-unsigned",
+        default=",".join(DEFAULT_ALLOW_UNSIGNED),
+        metavar="NAMES",
+        help="message types accepted unsigned when signing is required (RADIO_STATUS)",
     )
     p.add_argument(
         "--home",
@@ -126,7 +159,33 @@ def runtime_config(args: argparse.Namespace) -> RuntimeConfig:
         record_path=args.record,
         observers=observers,
         duration_s=args.duration,
+        authority=AuthorityConfig(
+            gcs_sysids=args.gcs_sysids,
+            sign_mode=SignMode.parse(args.signing_mode),
+            signing_key_path=args.signing_key,
+            allow_unsigned=tuple(n for n in args.signing_allow_unsigned.split(",") if n),
+        ),
     )
+
+
+def _security_line(runtime: AutopilotRuntime) -> str:
+    """Who the autopilot obeys, in one line: links and their bound addresses, ids, signing."""
+    links = ", ".join(
+        f"{link.kind} {link.url.host}:{link.url.port} from {h}:{p}"
+        + (" (trusted)" if link.trusted else "")
+        for link in runtime.endpoint.links
+        for h, p in [link.local_address]
+    )
+    lo, hi = runtime.authority.gcs_sysids
+    signing = runtime.signing
+    if signing.key is None:
+        where = (
+            f"; a SETUP_SIGNING key will be saved to {signing.key_path}" if signing.key_path else ""
+        )
+        sign = f"signing off (no key{where})"
+    else:
+        sign = f"signing {signing.mode.name.lower()} (key {signing.key_path})"
+    return f"ground stations: {links}; system ids {lo}-{hi}; {sign}"
 
 
 class _Stopped(Exception):
@@ -162,6 +221,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"uautopilot run: {exc}", file=sys.stderr)
             return 2
         try:
+            print(f"autopilot: {_security_line(runtime)}", flush=True)
             print(f"autopilot: connecting to the simulator at {args.sim}", flush=True)
             runtime.run()
         except SimulatorLinkError as exc:
