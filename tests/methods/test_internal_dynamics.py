@@ -115,3 +115,11 @@ def test_worst_of_several_operating_points():
     # row 1 [0.9, 1], row 2 [-0.3, 0.2]: trace 1.1, det 0.48 -> |eig| sqrt(0.48)
     assert check.worst.closed_loop_radius == pytest.approx(np.sqrt(0.48), abs=1e-12)
     assert check.stability == "stable"
+
+
+def test_operating_points_whose_rows_the_input_misses_are_refused():
+    # at this point H[x2] = 0: the row cannot be held, the check says why
+    blind = OperatingPoint("input lost", G, np.array([[1.0], [0.0]]))
+    with pytest.raises(DesignError) as info:
+        UStateSpaceController(model(), DESIGN, form="thesis", operating_points=[blind])
+    assert info.value.reason == "relative_degree" and "x2" in str(info.value)

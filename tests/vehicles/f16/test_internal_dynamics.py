@@ -65,3 +65,25 @@ def test_the_stack_design_holds_over_the_envelope(autopilots, loop):
     assert far.design_mismatch > 1e-3
     # ... yet the inverted rows' zero dynamics stay marginal (no unstable mode anywhere)
     assert all(r.zero_dynamics.stability != "unstable" for r in check.reports)
+
+
+def test_row_inversion_refuses_a_gain_whose_loop_diverges():
+    # case III's printed model with the gain's sign flipped: the alpha row is met exactly,
+    # the loop A_d = G + H K is unstable, and RowInversion says so when built
+    from uautopilot.errors import DesignError
+    from uautopilot.methods.design import from_gain
+    from uautopilot.thesis.cases import f16_case3 as c3
+    from uautopilot.vehicles.f16.autopilot import RowInversion
+
+    design = from_gain(c3.G, c3.H, -c3.K, dt=c3.DT)
+    assert design.spectral_radius > 1.0
+    with pytest.raises(DesignError) as info:
+        RowInversion(c3.G, c3.H, design, (1,), state_names=c3.STATE_NAMES)
+    assert info.value.reason == "unstable_internal_dynamics"
+    assert "delta_alpha" in str(info.value)
+    loop = RowInversion(
+        c3.G, c3.H, design, (1,), state_names=c3.STATE_NAMES, allow_unstable_internal_dynamics=True
+    )
+    assert loop.internal_dynamics.worst.closed_loop_radius == pytest.approx(
+        design.spectral_radius, abs=1e-12
+    )
