@@ -40,6 +40,14 @@ point.
 with the setpoint being the full reference state x_ref. The error x - x_ref then decays with
 the designed dynamics A_d. x_ref must be a state the plant can rest at (an equilibrium for some
 input); the inversion finds the holding input by itself.
+
+Internal dynamics
+-----------------
+The rows that are not inverted follow the plant. :class:`UStateSpaceController` checks them
+when it is built (thesis section 4.4, :mod:`uautopilot.methods.internal_dynamics`): the zero
+dynamics of the inverted rows and the loop the inversion makes on a linear model of the whole
+state (the design's own G, H by default, or ``operating_points``); an unstable loop raises
+DesignError unless ``allow_unstable_internal_dynamics=True`` (docs/thesis.md §4.4).
 """
 
 from __future__ import annotations
