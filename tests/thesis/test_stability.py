@@ -13,6 +13,10 @@ from uautopilot.methods.internal_dynamics import OperatingPoint
 from uautopilot.methods.ustatespace import UStateSpaceController
 from uautopilot.thesis.cases import ch4_siso, pendulum, stability
 from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
+from uautopilot.vehicles.quadrotor.thesis_single_loop import (
+    ThesisSingleLoopController,
+    thesis_single_loop_design,
+)
 
 
 def test_report_rows_all_reproduce():
@@ -118,6 +122,8 @@ def test_the_fall_the_check_prevents():
 
 
 def test_quadrotor_single_loop_over_attitudes():
+    own = ThesisSingleLoopController(thesis_single_loop_design()).inner.internal_dynamics
+    assert own.stability == "stable" and own.reports[0].label == "design model"
     check = stability.quadrotor_single_loop_check()
     hover = check.reports[0]
     assert hover.label == "attitude (0, 0, 0) deg"
@@ -132,6 +138,7 @@ def test_quadrotor_single_loop_over_attitudes():
 def test_cascade_axis_loops():
     cascade = QuadrotorCascade()
     check = cascade.internal_dynamics
+    assert check.stability == "stable"
     assert [r.label for r in check.reports] == [
         "x/y velocity",
         "z velocity",
