@@ -29,10 +29,13 @@ def replay_tlog(
     options: DashboardOptions | None = None,
     *,
     stop_at_damage: bool = False,
+    progress=None,
 ) -> DashboardReport:
     """Log a .tlog to ``rec``. Damage (TlogReader.damage) is reported in ``events`` at the
     vehicle time where it was met, with its byte offset, and in the report's ``damage``; the
-    replay carries on after it (TlogReader resynchronises) unless ``stop_at_damage``."""
+    replay carries on after it (TlogReader resynchronises) unless ``stop_at_damage``.
+    ``progress(seconds)``, if given, is called with the log time replayed so far (from its
+    first record) after each record."""
     reader = TlogReader(path)
     dash = Dashboard(rec, options)
     rec.send_recording_name(Path(path).name)
@@ -52,9 +55,12 @@ def replay_tlog(
         if not started:
             rec.send_recording_start_time_nanos(record.time_usec * 1000)
             started = True
+            first_usec = record.time_usec
         now = record.time_usec / 1e6
         dash.check_link(now)
         dash.handle(record.msg, now)
+        if progress is not None:
+            progress((record.time_usec - first_usec) / 1e6)
     else:
         note_damage()
     return dataclasses.replace(dash.finish(), damage=tuple(noted))

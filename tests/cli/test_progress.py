@@ -87,3 +87,35 @@ def test_sitl_on_a_terminal_shows_the_progress():
     assert code == 0, out
     assert "sitl: " in out and "/3 items" in out and "sim time" in out
     assert "mission completed" in out
+
+
+def _long_tlog(path, seconds: int = 600) -> str:
+    """A quadrotor's HEARTBEAT (1 Hz) and ATTITUDE (50 Hz) for ``seconds``: a replay of a few
+    seconds."""
+    from mavlink_bridge.framing import mavlink
+    from mavlink_bridge.tlog import TlogWriter
+
+    mav = mavlink.MAVLink(None, 1, 1)
+    t0 = 1_700_000_000_000_000
+    with TlogWriter(path) as log:
+        for k in range(seconds * 50):
+            t_ms = k * 20
+            if k % 50 == 0:
+                hb = mavlink.MAVLink_heartbeat_message(
+                    mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 4, 3
+                )
+                log.write(hb.pack(mav), t0 + t_ms * 1000)
+            att = mavlink.MAVLink_attitude_message(t_ms, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0)
+            log.write(att.pack(mav), t0 + t_ms * 1000)
+    return str(path)
+
+
+@pytest.mark.slow
+def test_dashboard_replay_on_a_terminal_shows_the_log_time(tmp_path):
+    tlog = _long_tlog(tmp_path / "long.tlog")
+    code, out = _on_a_terminal(
+        [*UAUTOPILOT, "dashboard", "--tlog", tlog, "--save", str(tmp_path / "x.rrd")], 300.0
+    )
+    assert code == 0, out
+    assert "replay, log time" in out and "x real time" in out
+    assert "599.98 s of vehicle time" in out  # the whole log was replayed

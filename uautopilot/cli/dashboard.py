@@ -45,6 +45,8 @@ from mavlink_bridge.dashboard import (
 from mavlink_bridge.link import Link, LinkError
 from mavlink_bridge.tlog import TlogReader
 from uautopilot.cli.paths import check_output
+from uautopilot.cli.progress import Progress
+from uautopilot.cli.progress import wanted as progress_wanted
 from uautopilot.errors import InvalidInputError, UAutopilotError
 
 PROG = "dashboard"
@@ -214,7 +216,22 @@ def main(argv: list[str] | None = None) -> int:
             page = f"http://127.0.0.1:{args.web_port}/?url={quote(server.uri, safe='')}"
             print(f"{PROG}: open {page} (gRPC viewers: rerun --connect {server.uri})", file=err)
         if args.tlog:
-            report = replay_tlog(args.tlog, rec, options, stop_at_damage=args.stop_at_damage)
+            bar = Progress("replay", None, show=progress_wanted(False), clock="log")
+            try:
+                report = replay_tlog(
+                    args.tlog,
+                    rec,
+                    options,
+                    stop_at_damage=args.stop_at_damage,
+                    progress=bar.update,
+                )
+            except KeyboardInterrupt:
+                bar.close()
+                rec.flush()  # what was replayed so far
+                print(f"{PROG}: {bar.interrupted()}", file=err)
+                return 130
+            finally:
+                bar.close()
         else:
             link = Link.open(
                 args.url, system_id=OWN_SYSTEM_ID, component_id=OWN_COMPONENT_ID, name=args.url
