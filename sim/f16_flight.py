@@ -148,8 +148,12 @@ def _first_target(mission: Mission) -> tuple[float, float] | None:
     return None
 
 
-def fly_f16_mission(mission: Mission, config: F16FlightConfig | None = None) -> F16FlightResult:
+def fly_f16_mission(
+    mission: Mission, config: F16FlightConfig | None = None, observer=None
+) -> F16FlightResult:
     """Fly ``mission`` with JSBSim's F-16 from a trimmed start over home (see the docstring).
+    ``observer(t, state, u, nav_output, autopilot, dt)``, if given, is called each step after
+    the autopilot, as ``sim.flight.fly_mission``'s (the command line's progress bar).
 
     Raises MissionError (from the validation) if the mission cannot be flown, TrimError if the
     start condition cannot be trimmed.
@@ -205,6 +209,8 @@ def fly_f16_mission(mission: Mission, config: F16FlightConfig | None = None) -> 
         u = autopilot.step(x, out.setpoint, dt)
         if not np.isfinite(u).all():  # the gate: never hand JSBSim a NaN
             raise InvalidInputError(f"the autopilot returned {u} at t = {k * dt:.2f} s")
+        if observer is not None:
+            observer(k * dt, x, u, out, autopilot, dt)
         x_before = x
         x = sim.step(x, u, dt)
         # --- record --------------------------------------------------------------------------

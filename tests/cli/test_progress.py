@@ -119,3 +119,12 @@ def test_dashboard_replay_on_a_terminal_shows_the_log_time(tmp_path):
     assert code == 0, out
     assert "replay, log time" in out and "x real time" in out
     assert "599.98 s of vehicle time" in out  # the whole log was replayed
+
+
+@pytest.mark.slow
+def test_fly_f16_on_a_terminal_shows_the_progress():
+    mission = str(MISSIONS / "f16_edwards_box.plan")
+    code, out = _on_a_terminal([*UAUTOPILOT, "fly", "--vehicle", "f16", mission], 300.0)
+    assert code == 0, out
+    assert "fly: " in out and "/5 items" in out and "sim time" in out
+    assert "mission completed" in out

@@ -68,6 +68,8 @@ def _print_summary(summary, as_json: bool) -> None:
 def _cmd_fly_f16(args: argparse.Namespace) -> int:
     from sim.f16_flight import F16FlightConfig, fly_f16_mission
     from uautopilot.cli.mission_files import load_mission
+    from uautopilot.cli.progress import FlyObserver, Progress
+    from uautopilot.cli.progress import wanted as progress_wanted
     from uautopilot.errors import UAutopilotError
 
     try:
@@ -75,10 +77,15 @@ def _cmd_fly_f16(args: argparse.Namespace) -> int:
         config = F16FlightConfig(
             height_m=args.height_m, airspeed_m_s=args.airspeed, timeout_s=args.timeout
         )
-        result = fly_f16_mission(mission, config)
-    except KeyboardInterrupt:
-        print("uautopilot fly: interrupted (Ctrl-C)", file=sys.stderr)
-        return 130
+        progress = Progress("fly", len(mission.items), show=progress_wanted(args.json))
+        try:
+            result = fly_f16_mission(mission, config, observer=FlyObserver(progress))
+        except KeyboardInterrupt:
+            progress.close()
+            print(f"uautopilot fly: {progress.interrupted()}", file=sys.stderr)
+            return 130
+        finally:
+            progress.close()
     except UAutopilotError as exc:
         print(f"uautopilot fly: {exc}", file=sys.stderr)
         return 2
