@@ -21,7 +21,8 @@ EDWARDS = HomePosition(34.9054, -117.8839, 702.0)
 
 
 def home_arg(home: HomePosition) -> str:
-    """``home`` as the ``--home LAT,LON,ALT`` option of ``uautopilot sim`` / ``run``."""
+    """``home`` as the value of ``uautopilot sim`` / ``run``'s ``--home=LAT,LON,ALT`` (pass it
+    with ``=``: a negative latitude would be taken for an option)."""
     return f"{home.lat_deg!r},{home.lon_deg!r},{home.alt_amsl_m!r}"
 
 

@@ -69,10 +69,10 @@ def sitl_processes(
     """Both processes (``--vehicle`` if given) at ``speed`` x real time, their output in
     ``tmp_path/processes.log``; both ended on exit."""
     sim_port, gcs_port = free_port(), free_port(socket.SOCK_DGRAM)
-    sim_args = ["--port", str(sim_port), "--home", home_arg(home), "--speed-factor", str(speed)]
+    sim_args = [f"--port={sim_port}", f"--home={home_arg(home)}", f"--speed-factor={speed}"]
     sim_args += ["--accept-timeout", str(CONNECT_S)]
     ap_args = ["--sim", f"tcp:127.0.0.1:{sim_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}"]
-    ap_args += ["--home", home_arg(home)]
+    ap_args += [f"--home={home_arg(home)}"]  # =: a negative latitude is not an option
     if vehicle is not None:
         sim_args += ["--vehicle", vehicle]
         ap_args += ["--vehicle", vehicle]

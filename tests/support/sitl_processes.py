@@ -47,7 +47,7 @@ class Processes:
         self, port: int, *, speed_factor: float | None = 1.0, timeout_s: float | None = None
     ) -> subprocess.Popen:
         argv = [sys.executable, "-m", "uautopilot", "sim", "--port", str(port)]
-        argv += ["--home", HOME_ARG, "--accept-timeout", "30"]
+        argv += [f"--home={HOME_ARG}", "--accept-timeout", "30"]
         if speed_factor is not None:
             argv += ["--speed-factor", str(speed_factor)]
         if timeout_s is not None:
@@ -66,7 +66,7 @@ class Processes:
         """``gcs_url``: instead of udpout to ``gcs_port``; ``extra``: more arguments."""
         argv = [sys.executable, "-m", "uautopilot", "run", "--sim", f"tcp:127.0.0.1:{sim_port}"]
         gcs = gcs_url or f"udpout:127.0.0.1:{gcs_port}"
-        argv += [f"--gcs={gcs}", "--home", HOME_ARG, *extra]
+        argv += [f"--gcs={gcs}", f"--home={HOME_ARG}", *extra]
         if timeout_s is not None:
             argv += ["--timeout", str(timeout_s)]
         return self.start("autopilot", argv)
