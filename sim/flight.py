@@ -7,7 +7,6 @@ benchmarks.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -17,8 +16,8 @@ from mavlink_bridge.hil.messages import measure
 from mavlink_bridge.hil.quadrotor import measure_actuators
 from sim.quadrotor import QuadrotorSim, WindModel
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission.metrics import FlightSummary, summarise
-from uautopilot.mission.model import Mission, to_local
+from uautopilot.mission.metrics import FlightSummary, nominal_duration_s, summarise
+from uautopilot.mission.model import Mission
 from uautopilot.vehicles.events import ItemReached, MissionComplete
 from uautopilot.vehicles.quadrotor.dynamics import POS
 from uautopilot.vehicles.quadrotor.navigator import NavigatorParams, NavPhase
@@ -99,15 +98,7 @@ class FlightResult:
 
 
 def _nominal_duration(mission: Mission, nav: NavigatorParams) -> float:
-    local = to_local(mission)
-    pts = [np.zeros(3)]
-    total_hold = 0.0
-    for li in local.items:
-        if li.north_m is not None and li.east_m is not None:
-            pts.append(np.array([li.north_m, li.east_m, li.down_m or pts[-1][2]]))
-        total_hold += max(li.item.param1, 0.0) if li.command in (16, 19) else 0.0
-    path = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(pts))
-    return path / nav.cruise_speed_m_s + total_hold + 60.0
+    return nominal_duration_s(mission, nav.cruise_speed_m_s) + 60.0
 
 
 def fly_mission(
@@ -208,6 +199,8 @@ def fly_mission(
         completed=completed,
         reason=reason,
         takeoff_time_s=takeoff_t,
+        record=guidance.mission_record,
+        mission=mission,
     )
     return FlightResult(
         summary=summary,

@@ -108,7 +108,6 @@ import numpy as np
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import (
     HomePosition,
-    LocalMission,
     MavCmd,
     MavFrame,
     Mission,
@@ -134,6 +133,7 @@ from uautopilot.vehicles.events import (
 from uautopilot.vehicles.quadrotor.navigator import (
     Navigator,
     NavigatorParams,
+    NavigatorRecord,
     NavPhase,
     VehicleStateNed,
     check_start,
@@ -235,6 +235,7 @@ class Guidance:
         self._landed = True
         self._ground_time = 0.0
         self._nav: Navigator | None = None
+        self._mission_nav: Navigator | None = None  # the last mission flown (its record)
         self._nav_kind: _NavKind | None = None
         self._takeoff_alt = 0.0
         self._ground_landing = False  # land / RTL requested on the ground: end it next step
@@ -263,6 +264,12 @@ class Guidance:
     @property
     def mode(self) -> GuidanceMode:
         return self._mode
+
+    @property
+    def mission_record(self) -> NavigatorRecord | None:
+        """What the last mission flown did besides flying: its photos, camera, gimbal and ROI
+        actions and jumps (``Navigator.record``); None before a mission started."""
+        return None if self._mission_nav is None else self._mission_nav.record
 
     @property
     def mission(self) -> Mission | None:
@@ -645,6 +652,8 @@ class Guidance:
         self._drop_nav()
         self._nav = nav
         self._nav_kind = kind
+        if kind is _NavKind.MISSION:
+            self._mission_nav = nav
         self._hold = None
         self._offboard_hold = None
         self._ground_landing = False
@@ -668,10 +677,10 @@ class Guidance:
 
     def _start_mission_at(self, seq: int) -> tuple[bool, str]:
         try:
-            local = to_local(Mission(self._home, self._mission.items))
+            local = to_local(replace(self._mission, home=self._home))
             k = seq - 1
             carried = tuple(li for li in local.items[:k] if li.command == MavCmd.DO_CHANGE_SPEED)
-            flown = LocalMission(local.home, carried + local.items[k:])
+            flown = replace(local, items=carried + local.items[k:])
             check_start(flown, self._state, self._params)
             nav = Navigator(flown, self._params)
         except MissionError as exc:

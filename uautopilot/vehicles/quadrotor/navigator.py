@@ -66,7 +66,14 @@ import numpy as np
 from uautopilot.errors import InvalidInputError
 from uautopilot.frames import wrap_angle
 from uautopilot.mission.model import (
+    CAMERA_COMMANDS,
+    CONDITION_COMMANDS,
     NAV_COMMANDS,
+    RELATIVE_FRAMES,
+    ROI_LOCATION,
+    ROI_NONE,
+    ROI_WPINDEX,
+    ROI_WPNEXT,
     SPEED_DEFAULT,
     SPEED_NO_CHANGE,
     LocalItem,
@@ -74,7 +81,9 @@ from uautopilot.mission.model import (
     MavCmd,
     MavMissionResult,
     MissionError,
+    command_name,
 )
+from uautopilot.mission.payload import Camera, PayloadAction, PhotoRecord
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.events import (
     CurrentItemChanged,
@@ -263,10 +272,7 @@ def _braking_speed(distance: float, accel: float, dt: float) -> float:
 
 
 def _cmd_text(command: int) -> str:
-    try:
-        return f"MAV_CMD_{MavCmd(command).name} ({command})"
-    except ValueError:
-        return str(command)
+    return command_name(command)
 
 
 def check_mission(mission: LocalMission) -> None:
@@ -375,10 +381,16 @@ class _Stage:
     yaw_rate_rad_s: float | None = None
     yaw_direction: int = 0
     yaw_relative: bool = False
+    orbit: tuple | None = None  # LEG along a circle: (centre n, e, radius m, angle rad, cw)
+    to_edge: tuple | None = None  # LEG to the circle's nearest point: (centre n, e, radius m)
+    spline: tuple | None = None  # LEG along a spline: (point before, point after) or None
+    face: tuple | None = None  # yaw towards this (n, e) while the stage runs
 
 
 class _Line:
     """1-D motion along a segment: s in [0, length], speed v >= 0 (length may be inf)."""
+
+    speed_cap = math.inf  # a straight line has no curvature to slow for
 
     def __init__(self, start: np.ndarray, end: np.ndarray | None, direction: np.ndarray):
         self.start = start.copy()
@@ -408,6 +420,93 @@ class _Line:
         if length < self.length:
             self.length = length
             self.end = self.start + self.u * length
+
+
+class _Curve:
+    """1-D motion along a curve sampled as a polyline (a spline, a circle): _Line's interface.
+
+    u is the direction of travel where the carrot is; speed_cap keeps the lateral acceleration
+    v^2 kappa within accel at the sharpest point (v <= sqrt(accel / kappa_max)).
+    """
+
+    def __init__(self, points: np.ndarray, accel: float):
+        seg = np.diff(points, axis=0)
+        lens = np.linalg.norm(seg, axis=1)
+        keep = lens > 1e-9
+        pts = np.vstack([points[:1], points[1:][keep]])
+        seg, lens = seg[keep], lens[keep]
+        self._pts = pts
+        self._dirs = seg / lens[:, None]
+        self._cum = np.concatenate([[0.0], np.cumsum(lens)])
+        self.start = pts[0].copy()
+        self.end = pts[-1].copy()
+        self.length = float(self._cum[-1])
+        self.s = 0.0
+        self.v = 0.0
+        turn = [
+            math.acos(max(-1.0, min(1.0, float(a @ b))))
+            for a, b in zip(self._dirs[:-1], self._dirs[1:], strict=True)
+        ]
+        kappa = max(
+            (2.0 * t / (la + lb) for t, la, lb in zip(turn, lens[:-1], lens[1:], strict=True)),
+            default=0.0,
+        )
+        self.speed_cap = math.sqrt(accel / kappa) if kappa > 1e-12 else math.inf
+
+    def _k(self, s: float) -> int:
+        k = int(np.searchsorted(self._cum, s, side="right")) - 1
+        return min(max(k, 0), len(self._dirs) - 1)
+
+    @property
+    def u(self) -> np.ndarray:
+        if not len(self._dirs):
+            return np.array([0.0, 0.0, 1.0])
+        return self._dirs[self._k(self.s)]
+
+    @property
+    def arrived(self) -> bool:
+        return self.s >= self.length
+
+    def _at(self, s: float) -> np.ndarray:
+        if not len(self._dirs):
+            return self.start.copy()
+        k = self._k(s)
+        return self._pts[k] + self._dirs[k] * (s - self._cum[k])
+
+    def point(self) -> np.ndarray:
+        if self.s >= self.length:
+            return self.end.copy()
+        return self._at(self.s)
+
+    def truncate(self, length: float) -> None:
+        if length < self.length:
+            self.length = length
+            self.end = self._at(length)
+
+
+def _hermite(p1, p2, m1, m2, n: int = 200) -> np.ndarray:
+    """Cubic Hermite curve from p1 to p2 with end tangents m1, m2 (n + 1 points)."""
+    t = np.linspace(0.0, 1.0, n + 1)[:, None]
+    t2, t3 = t * t, t * t * t
+    return (
+        (2 * t3 - 3 * t2 + 1) * p1
+        + (t3 - 2 * t2 + t) * m1
+        + (-2 * t3 + 3 * t2) * p2
+        + (t3 - t2) * m2
+    )
+
+
+@dataclass(frozen=True)
+class NavigatorRecord:
+    """What a mission did besides flying: photos (PhotoRecord), camera / gimbal / ROI / home
+    actions (PayloadAction), jumps taken ({DO_JUMP seq: times}), and ``endless``: the item
+    that keeps the mission from ending (a DO_JUMP repeated for ever that was taken, a
+    NAV_LOITER_UNLIM being flown), as "MAV_CMD_... (n) item k", or None."""
+
+    photos: tuple[PhotoRecord, ...]
+    actions: tuple[PayloadAction, ...]
+    jumps: dict
+    endless: str | None
 
 
 class _Active:
@@ -454,12 +553,33 @@ class Navigator:
         self._disarm_request = False
         self._events: list[NavEvent] = []
         self._state: VehicleStateNed | None = None
+        self._time = 0.0  # mission time: the sum of the dt flown
+        self._camera = Camera()
+        self._jumps: dict[int, int] = {}  # item seq -> times the jump was taken
+        self._endless: str | None = None
+        self._roi: tuple | None = None  # ("at", n, e) / ("next",) / ("seq", seq), None: none
+        self._home_ne = (0.0, 0.0)  # where RTL returns (DO_SET_HOME moves it)
+        self._condition: tuple | None = None  # pending CONDITION_*: (kind, value, t0)
+        self._deferred: list[LocalItem] = []  # DO items the condition holds back
+        self._leg_starts: list[np.ndarray] = []  # where position legs began (spline tangents)
+        self._orbit_centre = (0.0, 0.0)  # the circle of the LOITER_TURNS being flown
+        self._face: tuple[float, float] | None = None
 
     # -- parameters and commands --------------------------------------------------------------
 
     @property
     def params(self) -> NavigatorParams:
         return self._params
+
+    @property
+    def record(self) -> NavigatorRecord:
+        """Photos, camera / gimbal actions and jumps so far (see NavigatorRecord)."""
+        return NavigatorRecord(
+            photos=tuple(self._camera.photos),
+            actions=tuple(self._camera.actions),
+            jumps=dict(self._jumps),
+            endless=self._endless,
+        )
 
     def set_params(self, params: NavigatorParams) -> None:
         """Use new parameters from the next step on (speeds, limits: in flight)."""
@@ -521,6 +641,8 @@ class Navigator:
             raise InvalidInputError(f"dt = {dt} s must be > 0")
         self._events = []
         self._state = state
+        if self._started:
+            self._time += dt
         if not self._started:
             check_start(self._mission, state, self._params)
             self._started = True
@@ -563,21 +685,138 @@ class Navigator:
     def _begin_item(self, index: int) -> None:
         items = self._mission.items
         self._program = _Program.ITEM
+        if self._condition is not None:  # the nav item it waited on is done: drop what is held
+            self._condition, self._deferred = None, []
         while index < len(items):
             li = items[index]
             self._index = index
             if self._reported_index != index:
                 self._reported_index = index
                 self._events.append(CurrentItemChanged(li.seq))
-            if li.command == MavCmd.DO_CHANGE_SPEED:
-                self._apply_speed(li)
-                self._events.append(ItemReached(li.seq))
-                index += 1
+            cmd = li.command
+            if cmd in NAV_COMMANDS or cmd == MavCmd.CONDITION_YAW:
+                self._start_program(_Program.ITEM, self._item_stages(li))
+                return
+            self._events.append(ItemReached(li.seq))
+            if cmd in (MavCmd.DO_JUMP, MavCmd.DO_JUMP_TAG):
+                index = self._jump(index)
                 continue
-            self._start_program(_Program.ITEM, self._item_stages(li))
-            return
+            if cmd in CONDITION_COMMANDS:
+                self._condition = (cmd, li.item.param1, self._time)
+                self._deferred = []
+            elif self._condition is not None and cmd != MavCmd.JUMP_TAG:
+                self._events.pop()  # reached when the condition lets it run
+                self._deferred.append(li)
+            else:
+                self._do(li)
+            index += 1
         self._index = len(items)
         self._start_program(_Program.FINAL_LAND, [self._descend_stage(None)])
+
+    def _jump(self, index: int) -> int:
+        """The index a DO_JUMP / DO_JUMP_TAG at ``index`` leads to (PX4's and ArduPilot's
+        rule: taken param2 times in all, for ever if -1; its count is never reset, so an inner
+        loop inside an outer one runs its repeats once in the whole mission)."""
+        items = self._mission.items
+        it = items[index].item
+        repeat = int(it.param2)
+        taken = self._jumps.get(it.seq, 0)
+        if repeat != -1 and taken >= repeat:
+            return index + 1
+        if it.command == MavCmd.DO_JUMP:
+            target = next((k for k, li in enumerate(items) if li.seq == int(it.param1)), None)
+        else:
+            tag = int(it.param1)
+            target = next(
+                (
+                    k
+                    for k, li in enumerate(items)
+                    if li.command == MavCmd.JUMP_TAG and int(li.item.param1) == tag
+                ),
+                None,
+            )
+        if target is None:  # the target is before where this flight started
+            return index + 1
+        self._jumps[it.seq] = taken + 1
+        if repeat == -1:
+            self._endless = f"{command_name(it.command)} item {it.seq} repeats for ever"
+        return target
+
+    def _do(self, li: LocalItem) -> None:
+        """Act on a DO item (it takes no time)."""
+        it = li.item
+        cmd = it.command
+        pos = self._state.position_ned if self._state is not None else self._carrot
+        if cmd == MavCmd.DO_CHANGE_SPEED:
+            self._apply_speed(li)
+        elif cmd in CAMERA_COMMANDS:
+            self._camera.command(it, self._time, pos)
+        elif cmd in (MavCmd.DO_SET_ROI_LOCATION, MavCmd.DO_SET_ROI, MavCmd.DO_SET_ROI_NONE):
+            self._set_roi(li)
+        elif cmd == MavCmd.DO_SET_HOME:
+            if li.north_m is None or it.param1 == 1:
+                self._home_ne = (float(pos[0]), float(pos[1]))
+            else:
+                self._home_ne = (li.north_m, li.east_m)
+            self._note(it, f"RTL returns to {self._home_ne[0]:.1f} m N, {self._home_ne[1]:.1f} m E")
+        elif cmd == MavCmd.DO_LAND_START:
+            self._note(it, "landing sequence marker (passed)")
+
+    def _note(self, it, text: str) -> None:
+        self._camera.actions.append(
+            PayloadAction(it.seq, self._time, f"{command_name(it.command)}: {text}")
+        )
+
+    def _set_roi(self, li: LocalItem) -> None:
+        """DO_SET_ROI_LOCATION, DO_SET_ROI (PX4's MAV_ROI modes; a mode 0 item that gives a
+        location is ArduPilot's way to set one, and is taken so), DO_SET_ROI_NONE."""
+        it = li.item
+        mode = ROI_LOCATION if math.isnan(it.param1) else int(it.param1)
+        if it.command == MavCmd.DO_SET_ROI_LOCATION:
+            mode = ROI_LOCATION
+        elif it.command == MavCmd.DO_SET_ROI_NONE:
+            mode = ROI_NONE
+        if mode in (ROI_NONE, ROI_LOCATION) and li.north_m is not None:
+            self._roi = ("at", li.north_m, li.east_m)
+            text = f"look at {li.north_m:.1f} m N, {li.east_m:.1f} m E"
+        elif mode == ROI_WPNEXT:
+            self._roi, text = ("next",), "look at the next waypoint"
+        elif mode == ROI_WPINDEX:
+            self._roi, text = ("seq", int(it.param2)), f"look at item {int(it.param2)}"
+        else:
+            self._roi, text = None, "no region of interest"
+        self._note(it, text)
+
+    def _roi_point(self) -> tuple[float, float] | None:
+        roi = self._roi
+        if roi is None:
+            return None
+        if roi[0] == "at":
+            return roi[1], roi[2]
+        items = self._mission.items
+        if roi[0] == "seq":
+            found = [li for li in items if li.seq == roi[1] and li.north_m is not None]
+        else:
+            found = [
+                li
+                for li in items[self._index :]
+                if li.command in NAV_COMMANDS and li.north_m is not None
+            ][:1]
+        return (found[0].north_m, found[0].east_m) if found else None
+
+    def _check_condition(self, state: VehicleStateNed) -> None:
+        kind, value, t0 = self._condition
+        if kind == MavCmd.CONDITION_DELAY:
+            met = self._time - t0 >= value - 1e-9
+        else:
+            act = self._active
+            end = act.line.end if act is not None and act.line is not None else None
+            met = end is not None and float(np.linalg.norm(state.position_ned - end)) <= value
+        if met:
+            deferred, self._condition, self._deferred = self._deferred, None, []
+            for li in deferred:
+                self._do(li)
+                self._events.append(ItemReached(li.seq))
 
     def _apply_speed(self, li: LocalItem) -> None:
         kind, speed = int(li.item.param1), li.item.param2
@@ -616,13 +855,15 @@ class Navigator:
         if cmd in (MavCmd.NAV_LOITER_TIME, MavCmd.NAV_LOITER_UNLIM):
             loiter_yaw = yaw if cmd == MavCmd.NAV_LOITER_UNLIM else None
             hold = it.param1 if cmd == MavCmd.NAV_LOITER_TIME else math.inf
+            if cmd == MavCmd.NAV_LOITER_UNLIM:
+                self._endless = f"{command_name(cmd)} item {it.seq} loiters until told otherwise"
             return [
                 _Stage(
                     _Kind.LEG,
                     NavPhase.CRUISE,
                     north=li.north_m,
                     east=li.east_m,
-                    down=li.down_m,
+                    down=self._loiter_down(li),
                     yaw_rad=loiter_yaw,
                     along_track=loiter_yaw is None,
                 ),
@@ -647,6 +888,62 @@ class Navigator:
             return stages
         if cmd == MavCmd.NAV_RETURN_TO_LAUNCH:
             return self._rtl_stages()
+        if cmd == MavCmd.NAV_SPLINE_WAYPOINT:
+            stages = [
+                _Stage(
+                    _Kind.LEG,
+                    NavPhase.CRUISE,
+                    north=li.north_m,
+                    east=li.east_m,
+                    down=li.down_m,
+                    along_track=True,
+                    spline=(self._leg_starts[-1] if self._leg_starts else None, self._next_point()),
+                )
+            ]
+            hold = 0.0 if math.isnan(it.param1) else it.param1
+            if hold > 0:
+                stages.append(_Stage(_Kind.HOLD, NavPhase.HOLD, hold_s=hold))
+            return stages
+        if cmd == MavCmd.NAV_DELAY:
+            return [_Stage(_Kind.HOLD, NavPhase.HOLD, hold_s=it.param1)]
+        if cmd == MavCmd.NAV_LOITER_TO_ALT:
+            return [
+                _Stage(
+                    _Kind.LEG, NavPhase.CRUISE, north=li.north_m, east=li.east_m, along_track=True
+                ),
+                _Stage(_Kind.LEG, NavPhase.CRUISE, down=li.down_m),
+            ]
+        if cmd == MavCmd.NAV_LOITER_TURNS:
+            down = self._loiter_down(li)
+            radius = 0.0 if math.isnan(it.param3) else abs(it.param3)
+            cw = not (it.param3 < 0)
+            turns = it.param1
+            go = _Stage(_Kind.LEG, NavPhase.CRUISE, north=li.north_m, east=li.east_m, down=down)
+            if radius < 0.5:  # no circle to fly: turn on the spot, `turns` times
+                return [
+                    go,
+                    _Stage(
+                        _Kind.YAW,
+                        NavPhase.HOLD,
+                        yaw_angle_rad=2.0 * math.pi * turns,
+                        yaw_direction=1 if cw else -1,
+                        yaw_relative=True,
+                    ),
+                ]
+            return [
+                _Stage(
+                    _Kind.LEG,
+                    NavPhase.CRUISE,
+                    down=down,
+                    along_track=True,
+                    to_edge=(li.north_m, li.east_m, radius),
+                ),
+                _Stage(
+                    _Kind.LEG,
+                    NavPhase.CRUISE,
+                    orbit=(li.north_m, li.east_m, radius, 2.0 * math.pi * turns, cw),
+                ),
+            ]
         if cmd == MavCmd.CONDITION_YAW:
             rate = math.radians(it.param2) if it.param2 > 0 else None
             return [
@@ -663,10 +960,29 @@ class Navigator:
             f"command {_cmd_text(cmd)} has no navigator behaviour", seq=it.seq, field="command"
         )
 
+    def _loiter_down(self, li: LocalItem) -> float | None:
+        """A loiter "here" (no position) at altitude 0 in a relative frame keeps the altitude
+        (ArduPilot's rule: 0 means the current altitude, not the ground)."""
+        it = li.item
+        if li.north_m is None and it.frame in RELATIVE_FRAMES and it.z == 0.0:
+            return None
+        return li.down_m
+
+    def _next_point(self) -> np.ndarray | None:
+        """Position of the next navigation item after the current one, if it has one."""
+        for li in self._mission.items[self._index + 1 :]:
+            if li.command in NAV_COMMANDS:
+                if li.north_m is None:
+                    return None
+                down = li.down_m if li.down_m is not None else float(self._carrot[2])
+                return np.array([li.north_m, li.east_m, down])
+        return None
+
     def _rtl_stages(self) -> list[_Stage]:
+        home_n, home_e = self._home_ne
         return [
             _Stage(_Kind.LEG, NavPhase.CRUISE, rtl_climb=True),
-            _Stage(_Kind.LEG, NavPhase.CRUISE, north=0.0, east=0.0, along_track=True),
+            _Stage(_Kind.LEG, NavPhase.CRUISE, north=home_n, east=home_e, along_track=True),
             self._descend_stage(None),
         ]
 
@@ -705,15 +1021,56 @@ class Navigator:
         if stage.kind == _Kind.LEG:
             target = c.copy()
             if stage.rtl_climb:
-                if math.hypot(c[0], c[1]) > p.acceptance_radius_m:
+                if math.hypot(c[0] - self._home_ne[0], c[1] - self._home_ne[1]) > (
+                    p.acceptance_radius_m
+                ):
                     target[2] = min(c[2], -p.rtl_alt_m)
+            elif stage.to_edge is not None:
+                cn, ce, radius = stage.to_edge
+                cn = c[0] if cn is None else cn
+                ce = c[1] if ce is None else ce
+                away = math.hypot(c[0] - cn, c[1] - ce)
+                ux, uy = ((c[0] - cn) / away, (c[1] - ce) / away) if away > 1e-6 else (1.0, 0.0)
+                target[0], target[1] = cn + radius * ux, ce + radius * uy
+                if stage.down is not None:
+                    target[2] = stage.down
+                self._orbit_centre = (cn, ce)
             else:
                 for axis, value in enumerate((stage.north, stage.east, stage.down)):
                     if value is not None:
                         target[axis] = value
-            act.line = _Line(c, target, np.array([0.0, 0.0, 1.0]))
+            if stage.orbit is not None:
+                cn, ce, radius, angle, cw = stage.orbit
+                cn, ce = self._orbit_centre if cn is None else (cn, ce)
+                a0 = math.atan2(c[1] - ce, c[0] - cn)
+                n = max(16, math.ceil(abs(angle) / math.radians(2.0)))
+                a = a0 + (1.0 if cw else -1.0) * np.linspace(0.0, angle, n + 1)
+                pts = np.column_stack(
+                    [cn + radius * np.cos(a), ce + radius * np.sin(a), np.full(n + 1, c[2])]
+                )
+                pts[0] = c
+                act.line = _Curve(pts, p.accel_xy_m_s2)
+                target = act.line.end.copy()
+                act.stage = stage
+                self._face = (cn, ce)
+            elif stage.spline is not None and float(np.linalg.norm(target - c)) > 1e-6:
+                before, after = stage.spline
+                chord = target - c
+                m1 = (target - before) / 2.0 if before is not None else chord.copy()
+                m2 = (after - c) / 2.0 if after is not None else chord.copy()
+                m1[2] = m2[2] = chord[2]  # altitude straight from point to point: no dip
+
+                act.line = _Curve(_hermite(c, target, m1, m2), p.accel_xy_m_s2)
+            else:
+                act.line = _Line(c, target, np.array([0.0, 0.0, 1.0]))
+            if stage.orbit is None and (stage.north is not None or stage.to_edge is not None):
+                self._leg_starts = [c.copy()]
+            if stage.orbit is not None:
+                act.yaw_goal = None
             horizontal = math.hypot(target[0] - c[0], target[1] - c[1])
-            if stage.yaw_rad is not None:
+            if stage.orbit is not None:
+                pass  # faces the centre (_turn)
+            elif stage.yaw_rad is not None:
                 act.yaw_goal = stage.yaw_rad
             elif stage.along_track and horizontal >= _MIN_HEADING_LEG_M:
                 act.yaw_goal = math.atan2(target[1] - c[1], target[0] - c[0])
@@ -769,7 +1126,8 @@ class Navigator:
 
     def _speeds(self) -> tuple[float, float, float]:
         p = self._params
-        xy = p.cruise_speed_m_s if self._speed_xy is None else self._speed_xy
+        planned = self._mission.hover_speed_m_s  # a .plan's hoverSpeed: the mission's own
+        xy = (planned or p.cruise_speed_m_s) if self._speed_xy is None else self._speed_xy
         up = p.max_climb_speed_m_s if self._speed_up is None else self._speed_up
         down = p.max_descent_speed_m_s if self._speed_down is None else self._speed_down
         return (
@@ -805,7 +1163,7 @@ class Navigator:
             p.accel_xy_m_s2 / h_frac if h_frac > _EPS else math.inf,
             p.accel_z_m_s2 / v_frac if v_frac > _EPS else math.inf,
         )
-        return speed, accel
+        return min(speed, act.line.speed_cap), accel
 
     def _stretch(self, state: VehicleStateNed) -> float:
         err = float(np.linalg.norm(state.position_ned - self._carrot))
@@ -842,6 +1200,19 @@ class Navigator:
         self._acc = line.u * ((v1 - v0) / dt * stretch)
 
     def _turn(self, act: _Active, dt: float) -> None:
+        point = None
+        if act.stage.kind != _Kind.YAW:
+            point = self._roi_point()
+            if point is None and act.stage.orbit is not None:
+                point = self._face
+        if point is not None:  # the region of interest, or the centre of the circle flown
+            dn, de = point[0] - float(self._carrot[0]), point[1] - float(self._carrot[1])
+            if math.hypot(dn, de) < _MIN_HEADING_LEG_M:
+                return
+            err = wrap_angle(math.atan2(de, dn) - self._yaw_sp)
+            limit = self._params.yaw_rate_max_rad_s * dt
+            self._yaw_sp = wrap_angle(self._yaw_sp + max(-limit, min(limit, err)))
+            return
         if act.stage.kind == _Kind.YAW:
             rate = self._params.yaw_rate_max_rad_s
             if act.stage.yaw_rate_rad_s is not None:
@@ -864,7 +1235,7 @@ class Navigator:
     def _accepts(self, act: _Active, state: VehicleStateNed) -> bool:
         if not act.line.arrived:
             return False
-        if act.yaw_goal is not None and act.stage.yaw_rad is not None:
+        if act.yaw_goal is not None and act.stage.yaw_rad is not None and self._roi is None:
             if abs(wrap_angle(act.yaw_goal - self._yaw_sp)) > 1e-9:
                 return False
         if not act.stage.check_vehicle:
@@ -888,6 +1259,9 @@ class Navigator:
         return act.timer >= p.land_detect_time_s - 1e-9
 
     def _run(self, state: VehicleStateNed, dt: float) -> None:
+        self._camera.update(self._time, state.position_ned)
+        if self._condition is not None:
+            self._check_condition(state)
         act = self._active
         kind = act.stage.kind
         if kind in (_Kind.LEG, _Kind.DESCEND):
