@@ -8,7 +8,7 @@ keeps at most one incomplete frame (< 280 bytes) between reads.
 
 The link answers nothing (no heartbeats, no acks) and reads no clock except for the .tlog
 wall-clock timestamps and the signing timestamps. It does keep strangers out (docs/mavlink.md
-§12-§13): every socket binds an explicit address, 127.0.0.1 unless the URL names another; a
+§13-§14): every socket binds an explicit address, 127.0.0.1 unless the URL names another; a
 ``udpout`` link takes frames only from the address it sends to, a ``udpin`` link only from its
 first peer (``?peer=first``, the default), one given address (``?peer=HOST:PORT``) or anyone
 (``?peer=any``, the 16 most recently heard); with a :class:`~mavlink_bridge.signing.Signing`
@@ -42,8 +42,10 @@ __all__ = ["Link", "LinkClosed", "LinkError", "LossModel", "Received"]
 _STREAM_CHUNK = 65536
 #: a recv() call reads at most this much from a TCP socket (so one call cannot starve the loop).
 _STREAM_BYTES_PER_RECV = 4 * _STREAM_CHUNK
-#: a recv() call reads at most this many UDP datagrams.
-_DATAGRAMS_PER_RECV = 256
+#: a recv() call reads at most this many UDP datagrams (a flood of 8-frame datagrams cost the
+#: vehicle's loop up to ~0.3 s a step at 256; at 32 the heartbeat gap under the fuzz benchmark
+#: stays at ~1.05 s; ground stations send tens a second)
+_DATAGRAMS_PER_RECV = 32
 #: udpin remembers this many peers (the most recently heard ones).
 MAX_UDP_PEERS = 16
 _SOCKET_BUFFER = 1 << 20

@@ -1,4 +1,4 @@
-"""MAVLink 2 message signing (docs/mavlink.md §13): the key, the timestamps, check and sign.
+"""MAVLink 2 message signing (docs/mavlink.md §14): the key, the timestamps, check and sign.
 
 The specification (mavlink.io, "Message signing"): a signed frame carries incompatibility flag
 0x01 and 13 more bytes after the CRC: link id (1), timestamp (6, little-endian, units of 10 us

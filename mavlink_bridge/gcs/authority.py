@@ -1,6 +1,6 @@
 """Who may command the vehicle: ground-station system ids, addressing, the refusal report.
 
-Sans-IO policy of the ground-station endpoint (docs/mavlink.md §12). The link already keeps out
+Sans-IO policy of the ground-station endpoint (docs/mavlink.md §13). The link already keeps out
 datagrams from addresses that are not its peer and frames whose signature is wrong
 (``mavlink_bridge.link``, ``mavlink_bridge.signing``); what reaches :meth:`Authority.admit`
 came from a known peer. It must then be addressed to us (``target_system`` /

@@ -375,9 +375,11 @@ class Commander:
                 text = f"{_NAMES.get(cmd.command, f'command {cmd.command}')}: {text}"
             texts = statustext(mavlink.MAV_SEVERITY_WARNING, text)
         if cmd.command not in _READ_ONLY and result != mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+            # insertion order is first_wall order (a re-answered key moves to the end), so the
+            # oldest is the first: O(1), where min() over the cache cost ~0.1 ms a command
+            self._answered.pop(key, None)
             if len(self._answered) >= _CACHE_LIMIT:
-                oldest = min(self._answered, key=lambda k: self._answered[k].first_wall)
-                del self._answered[oldest]
+                del self._answered[next(iter(self._answered))]
             self._answered[key] = _Answered(result, now_wall, self._epoch)
         return [*texts, self._ack(cmd.command, result, ack_to), *replies]
 

@@ -5,7 +5,7 @@ failsafe) says which message types it handles (``HANDLES``), answers them with `
 produces timed messages with ``tick``; none of them touches a socket or a clock. This class
 owns the links (by default as PX4 SITL: UDP to 127.0.0.1:14550 for ground stations and
 127.0.0.1:14540 for offboard APIs such as MAVSDK, from 127.0.0.1, hearing only those two
-addresses), decides who is obeyed (docs/mavlink.md §12):
+addresses), decides who is obeyed (docs/mavlink.md §13):
 
 1. the link drops datagrams from addresses that are not its peer and, with a signing key,
    frames that are not correctly signed (``mavlink_bridge.signing``);
@@ -145,7 +145,9 @@ class GroundStationEndpoint:
         for piece in self.pieces:
             for item in piece.tick(now_sim, now_wall):
                 self._place(item, None, everyone, direct)
-        everyone += self.authority.report(now_wall)
+        if all(limiter.has_room(now_wall) for limiter in self.limiters):
+            # first in line: the refusal summary is the text a flood must not crowd out
+            everyone[:0] = self.authority.report(now_wall)
         if self.signing is not None and now_wall - self._last_save_wall >= SIGNING_SAVE_INTERVAL_S:
             self._last_save_wall = now_wall
             self.signing.save()

@@ -1,4 +1,4 @@
-"""Where the vehicle's messages go, and how many STATUSTEXT a console gets (docs/mavlink.md §12).
+"""Where the vehicle's messages go, and how many STATUSTEXT a console gets (docs/mavlink.md §13).
 
 Sans-IO pieces of the ground-station endpoint's output path:
 
@@ -75,16 +75,20 @@ def target_of(msg) -> tuple[int, int] | None:
 class StatusTextLimiter:
     """Rate limit and de-duplication of the STATUSTEXT sent on one link (sans-IO).
 
-    At most ``per_second`` texts in any window of one second (the notice included), the same
-    (severity, text) at most once per ``repeat_s``. A text is counted once however many chunks
-    it takes (chunks after the first follow their first chunk's fate). ``filter(msgs, now_s)``
+    At most ``per_second`` texts in any window of ``window_s`` (the notice included), the same
+    (severity, text) at most once per ``repeat_s``. The window is 1.2 s, not 1 s: a console
+    that timestamps texts on arrival then still never sees more than ``per_second`` in one
+    second while the delivery jitter (a loaded machine, a radio) stays below 0.2 s. A text is
+    counted once however many chunks it takes (chunks after the first follow their first
+    chunk's fate). ``filter(msgs, now_s)``
     returns what may be sent, in order, with the "N messages suppressed" notice before the
     first text allowed after a suppression; ``flush`` sends that notice once a flood is over.
     """
 
-    def __init__(self, per_second: int = 10, repeat_s: float = 1.0):
+    def __init__(self, per_second: int = 10, repeat_s: float = 1.0, window_s: float = 1.2):
         self.per_second = int(per_second)
         self.repeat_s = float(repeat_s)
+        self.window_s = float(window_s)
         self._times: deque[float] = deque()  # when the texts of the last second were sent
         self._recent: dict[tuple[int, bytes], float] = {}  # (severity, text) -> last sent
         self._passing: dict[int, bool] = {}  # chunk id -> its first chunk was sent
@@ -92,9 +96,13 @@ class StatusTextLimiter:
         self.suppressed_total = 0
         self.sent = 0
 
+    def has_room(self, now_s: float) -> bool:
+        """A text could be sent now (and the pending notice with it)."""
+        return self._room(now_s) >= (2 if self.suppressed else 1)
+
     def _room(self, now_s: float) -> int:
         times = self._times
-        while times and now_s - times[0] >= 1.0:
+        while times and now_s - times[0] >= self.window_s:
             times.popleft()
         return self.per_second - len(times)
 

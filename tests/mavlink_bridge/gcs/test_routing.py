@@ -35,7 +35,7 @@ def test_texts_over_a_minute_never_exceed_the_rate():
         out = lim.filter(statustext(4, f"x{k}"), now_s=t)
         per_second[int(t)] += len(out)
     assert max(per_second) <= 10
-    assert sum(per_second) >= 60 * 9
+    assert sum(per_second) >= 60 * 8  # 10 per 1.2 s window: 8.3 a second sustained
 
 
 def test_the_same_text_repeated_is_sent_once_a_second():
