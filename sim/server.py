@@ -40,6 +40,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -270,6 +271,9 @@ class SimulatorServer:
     speed_factor: None = as fast as possible; s > 0 = sim time runs s x wall time.
     timeout_s: wall time without a usable HIL_ACTUATOR_CONTROLS before giving up.
     duration_s: stop after this much sim time (None: run until the autopilot leaves).
+    history: keep every state and command for ``record`` (memory grows ~120 kB per simulated
+        second at 250 Hz); False keeps only the step count and the last state (``steps``,
+        ``last_state``), so an hour-long run stays flat (``uautopilot sim`` without --record).
     port 0 picks a free port (``address`` tells which, after ``open``).
     """
 
@@ -284,8 +288,12 @@ class SimulatorServer:
         timeout_s: float = DEFAULT_TIMEOUT_S,
         duration_s: float | None = None,
         tlog=None,
+        history: bool = True,
     ) -> None:
         self.vehicle = vehicle if vehicle is not None else QuadrotorVehicle()
+        self.history = bool(history)
+        self.steps = 0  # of the last run
+        self.last_state: np.ndarray | None = None
         self.host = host
         self.port = port
         self.dt = _positive(dt, "dt")
@@ -383,6 +391,8 @@ class SimulatorServer:
         next_gps = 0
         speed = self.speed_factor
         self._times, self._states, self._commands, self._armed = [], [], [], []
+        history = self.history
+        self.steps = 0
         wall0 = time.perf_counter()
         k = 0
         try:
@@ -395,8 +405,13 @@ class SimulatorServer:
                 gps = t_usec >= next_gps
                 if gps:
                     next_gps += _GPS_PERIOD_USEC
-                self._times.append(t_usec)
-                self._states.append(x)
+                if history or not self._times:
+                    self._times.append(t_usec)
+                    self._states.append(x)
+                else:  # only the last state: flat memory over any run length
+                    self._times[0] = t_usec
+                    self._states[0] = x
+                self.last_state = x
                 last = n_steps is not None and k >= n_steps
                 try:  # the step's messages in one write: the autopilot wakes up once
                     self._send(link, vehicle.state_messages(t_usec, x, previous, dt, gps), t_usec)
@@ -409,9 +424,11 @@ class SimulatorServer:
                 u, armed = self._wait_actuators(link, t_usec)
                 previous = x
                 x = vehicle.step(x, u, dt)
-                self._commands.append(u)
-                self._armed.append(armed)
+                if history:
+                    self._commands.append(u)
+                    self._armed.append(armed)
                 k += 1
+                self.steps = k
         finally:
             self.wall_time_s = time.perf_counter() - wall0
         return self.record
@@ -487,7 +504,8 @@ class SimulatorServer:
 
     @property
     def record(self) -> SimRecord:
-        """The trajectory so far (also after an error)."""
+        """The trajectory so far (also after an error); with ``history`` False only the last
+        state (and no commands)."""
         # before the first state (no autopilot came) the widths come from the vehicle
         n_state = len(self._states[0]) if self._states else len(self.vehicle.initial_state())
         n_cmd = self.vehicle.n_command
@@ -627,6 +645,14 @@ def main(argv: list[str] | None = None) -> int:
         for sig in (signal.SIGTERM, signal.SIGINT):
             if signal.getsignal(sig) is not signal.SIG_IGN:  # `sitl` starts it ignoring SIGINT
                 signal.signal(sig, _stop_once)
+    if args.record and not Path(args.record).absolute().parent.is_dir():  # before serving
+        folder = Path(args.record).absolute().parent
+        print(
+            f"uautopilot sim: --record {args.record}: the folder {folder} does not exist; "
+            "create it or give another path",
+            file=sys.stderr,
+        )
+        return 2
     spec = vehicle(args.vehicle)
     rate_hz = args.rate_hz if args.rate_hz is not None else spec.control_hz
     physics_hz = args.physics_hz if args.physics_hz is not None else spec.physics_hz
@@ -645,6 +671,7 @@ def main(argv: list[str] | None = None) -> int:
             speed_factor=args.speed_factor,
             timeout_s=args.timeout,
             duration_s=args.duration,
+            history=bool(args.record),
         )
         host, port = server.open()
     except (InvalidInputError, LinkError) as exc:
@@ -670,8 +697,8 @@ def main(argv: list[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("uautopilot sim: interrupted (Ctrl-C)", file=sys.stderr)
             status = 130
-        rec = server.record
         if args.record:
+            rec = server.record
             np.savez(
                 args.record,
                 time_usec=rec.time_usec,
@@ -680,13 +707,14 @@ def main(argv: list[str] | None = None) -> int:
                 armed=rec.armed,
                 wall_time_s=server.wall_time_s,
             )
-        if rec.steps and server.wall_time_s > 0.0:  # 0: the loop's end was never timed
+        steps = server.steps
+        if steps and server.wall_time_s > 0.0:  # 0: the loop's end was never timed
             wall = server.wall_time_s
-            sim_t = rec.steps * server.dt
-            x = rec.states[-1]
+            sim_t = steps * server.dt
+            x = server.last_state
             print(
-                f"simulated {sim_t:.3f} s ({rec.steps} steps) in {wall:.3f} s wall: "
-                f"{sim_t / wall:.1f}x real time, {rec.steps / wall:.0f} steps/s; final "
+                f"simulated {sim_t:.3f} s ({steps} steps) in {wall:.3f} s wall: "
+                f"{sim_t / wall:.1f}x real time, {steps / wall:.0f} steps/s; final "
                 f"position NED ({x[0]:.3f}, {x[1]:.3f}, {x[2]:.3f}) m"
             )
     return status

@@ -105,6 +105,30 @@ def test_lockstep_ground_then_takeoff_equals_the_in_process_plant_bit_for_bit():
     assert np.all(np.diff(rec.states[201:, 2]) < 0.0)  # climbing all the way
 
 
+def test_without_history_memory_is_flat_and_the_flight_is_the_same():
+    """``uautopilot sim`` without --record keeps the step count and the last state only
+    (the simulator's RSS grew ~120 kB per simulated second keeping every state)."""
+    commands = np.zeros((300, 4))
+    commands[100:] = 60.0
+    finals = []
+    for history in (True, False):
+        with serving(duration_s=300 * DT, history=history) as (server, port, outcome):
+            with SimulatorLink(f"tcp:127.0.0.1:{port}", timeout_s=5.0) as link:
+                _fly(link, commands)
+                finals.append(link.receive_state())
+        assert "error" not in outcome
+        rec = outcome["record"]
+        assert server.steps == 300
+        if history:
+            assert rec.states.shape == (301, 12) and rec.commands.shape == (300, 4)
+        else:
+            assert rec.states.shape == (1, 12) and rec.commands.shape == (0, 4)
+            assert rec.time_usec.tolist() == [300 * round(DT * 1e6)]
+        np.testing.assert_array_equal(server.last_state, rec.states[-1])
+    assert finals[0].time_usec == finals[1].time_usec
+    np.testing.assert_array_equal(finals[0].state, finals[1].state)
+
+
 def test_first_state_arrives_before_any_actuator_message():
     with serving(duration_s=1.0) as (_server, port, outcome):
         with SimulatorLink(f"tcp:127.0.0.1:{port}", timeout_s=2.0) as link:
