@@ -88,12 +88,42 @@ def test_a_failing_child_is_reported_at_once_with_its_message_and_status(tmp_pat
     # fly_sitl itself does not check paths (the CLI does): the autopilot process cannot open
     # its tlog and exits 2; that is what the user must read, not a 30 s HEARTBEAT timeout
     mission = load_mission(HOVER)
+    missing = tmp_path / "missing" / "x.tlog"
     t0 = time.monotonic()
     with pytest.raises(VehicleError) as err:
-        fly_sitl = sitl_module.fly_sitl
-        fly_sitl(mission, tlog_path=str(tmp_path / "missing" / "x.tlog"), timeout_s=60)
+        sitl_module.fly_sitl(mission, tlog_path=str(missing), timeout_s=60)
     elapsed = time.monotonic() - t0
     text = str(err.value)
-    assert "autopilot" in text and "status 2" in text
-    assert "uautopilot run:" in text and "No such file" in text
+    assert "the autopilot process (uautopilot run) exited with status 2" in text
+    assert f"uautopilot run: --tlog {missing}" in text  # its own message
     assert elapsed < 15.0  # both start-ups (~3 s under load), far from the 30 s wait
+
+
+@pytest.mark.parametrize(
+    ("program", "argv", "option"),
+    [
+        ("sim", ["--record=/missing/dir/s.npz"], "--record"),
+        ("run", ["--record=/missing/dir/a.npz"], "--record"),
+        ("run", ["--rrd=/missing/dir/c.rrd"], "--rrd"),
+        ("run", ["--tlog=/missing/dir/a.tlog"], "--tlog"),
+    ],
+)
+def test_sim_and_run_check_their_output_paths_before_they_start(program, argv, option, capsys):
+    # `sim --record` into a missing folder served the whole flight, then raised a traceback
+    from sim import server
+    from uautopilot.cli import run
+
+    # a free port each: nothing here may talk to another test's simulator on 4560
+    peer = (
+        ["--port=0", "--accept-timeout=1"]
+        if program == "sim"
+        else [
+            f"--sim=tcp:127.0.0.1:{sitl_module.free_port()}",
+            "--timeout=1",
+        ]
+    )
+    t0 = time.monotonic()
+    code = {"sim": server.main, "run": run.main}[program]([*argv, *peer])
+    err = capsys.readouterr().err
+    assert code == 2 and option in err and "/missing/dir" in err and "does not exist" in err
+    assert time.monotonic() - t0 < 5.0  # no waiting for a peer first

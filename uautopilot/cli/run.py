@@ -19,6 +19,7 @@ from mavlink_bridge.link import LinkError
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
 from mavlink_bridge.signing import DEFAULT_ALLOW_UNSIGNED, SignMode
 from mavlink_bridge.sim_link import SimulatorLinkError
+from uautopilot.cli.paths import check_output
 from uautopilot.errors import UAutopilotError
 from uautopilot.mission.model import DEFAULT_HOME, parse_home
 from uautopilot.validate import argparse_type
@@ -213,6 +214,13 @@ def main(argv: list[str] | None = None) -> int:
         for sig in (signal.SIGTERM, signal.SIGINT):
             if signal.getsignal(sig) is not signal.SIG_IGN:  # `sitl` starts it ignoring SIGINT
                 signal.signal(sig, _stop_once)
+    try:  # before connecting: a flight must not end in a traceback for a missing folder
+        for option, path in (("--record", args.record), ("--rrd", args.rrd), ("--tlog", args.tlog)):
+            if path:
+                check_output(path, option)
+    except UAutopilotError as exc:
+        print(f"uautopilot run: {exc}", file=sys.stderr)
+        return 2
     status = 0
     try:
         try:
