@@ -195,3 +195,28 @@ def test_sim_and_run_by_hand_ctrl_c_then_sigterm_no_traceback(tmp_path):
     assert "uautopilot run: interrupted" in text["ap.err"]
     for wall, factor in re.findall(r"in ([\d.]+) s wall: ([\d.]+)x real time", text["sim.out"]):
         assert float(wall) > 0.1 and float(factor) < 1000.0, text["sim.out"]
+
+
+@pytest.mark.slow
+def test_sitl_without_a_mission_ctrl_c_ends_both_with_one_line_and_130(tmp_path):
+    sim_port, gcs_port = free_port(), free_udp_port()
+    code = (
+        "import sys; from uautopilot.cli.sitl import serve; "
+        f"sys.exit(serve(sim_port={sim_port}, gcs_urls=('udpout:127.0.0.1:{gcs_port}',)))"
+    )
+    err_path = tmp_path / "err"
+    with open(tmp_path / "out", "w") as out, open(err_path, "w") as err:
+        proc = _start([sys.executable, "-c", code], out, err, start_new_session=True)
+    try:
+        _wait_for(err_path, "autopilot connected", 60.0)  # the children's output, on stderr
+        time.sleep(1.0)
+        os.killpg(proc.pid, signal.SIGINT)
+        status = proc.wait(30)
+        time.sleep(0.5)
+        assert not _group_alive(proc.pid)
+    finally:
+        _end_group(proc.pid)
+    text = err_path.read_text()
+    assert status == 130, text
+    assert not any(t in text for t in NO_TRACE), text
+    assert re.search(r"uautopilot sitl: interrupted \(Ctrl-C\) after \d+ s", text.splitlines()[-1])
