@@ -37,6 +37,7 @@ from uautopilot.vehicles.f16.navigation import (
 
 DT = 0.1
 FT = 0.3048
+NAN = math.nan
 
 
 def wp(seq: int, north_m: float, east_m: float, height_m: float, radius: float = 0.0):
@@ -314,13 +315,6 @@ def test_legs_climbs_orbits_and_speeds_the_f16_cannot_fly_are_rejected():
 
 
 def test_items_the_f16_does_not_fly_are_rejected_with_the_reason():
-    takeoff = MissionItem(seq=1, frame=3, command=MavCmd.NAV_TAKEOFF, z=100.0)
-    with pytest.raises(MissionError, match="starts in the air") as exc:
-        _check([takeoff])
-    assert exc.value.mav_mission_result == MavMissionResult.UNSUPPORTED
-    land = MissionItem(seq=2, frame=3, command=MavCmd.NAV_LAND, x=34.95, y=-117.88)
-    with pytest.raises(MissionError, match="ends in an orbit"):
-        _check([wp(1, 9000.0, 0.0, 3048.0), land])
     yaw = MissionItem(seq=1, frame=2, command=MavCmd.CONDITION_YAW, param1=90.0, param2=10.0)
     with pytest.raises(MissionError, match="cannot yaw in place"):
         _check([yaw])
@@ -331,8 +325,80 @@ def test_items_the_f16_does_not_fly_are_rejected_with_the_reason():
     assert exc.value.seq == 2
     with pytest.raises(MissionError, match="would never run"):
         _check([rtl(1), wp(2, 9000.0, 9000.0, 3048.0)])
+    land = MissionItem(seq=2, frame=3, command=MavCmd.NAV_LAND, x=34.95, y=-117.88)
+    with pytest.raises(MissionError, match="would never run"):
+        _check([wp(1, 9000.0, 0.0, 3048.0), land, wp(3, 0.0, 9000.0, 3048.0)])
     with pytest.raises(MissionError, match="no navigation item"):
         _check([speed(1, 190.0)])
+    # a small aircraft's mission: the refusal names the item, the command and the reason
+    with pytest.raises(MissionError) as exc:
+        _check([wp(1, 300.0, 0.0, 3048.0)])
+    assert str(exc.value).startswith(
+        "item 1: MAV_CMD_NAV_WAYPOINT (16): the waypoint is 300 m from the previous one"
+    )
+    with pytest.raises(MissionError) as exc:
+        _check([wp(1, 9000.0, 0.0, 50.0)])
+    assert "item 1: MAV_CMD_NAV_WAYPOINT (16): altitude" in str(exc.value)
+    assert "too low: 50.0 m above the terrain" in str(exc.value)
+
+
+def _item(seq, command, frame=MavFrame.MISSION, **fields):
+    return MissionItem(seq=seq, frame=frame, command=command, **fields)
+
+
+def test_takeoff_jump_turns_to_alt_camera_and_land_are_flown_from_an_airborne_start():
+    lat, lon, _ = ned_to_geodetic(12000.0, 12000.0, 0.0, HOME)
+    land_lat, land_lon, _ = ned_to_geodetic(-22000.0, 12000.0, 0.0, HOME)
+    takeoff = _item(1, MavCmd.NAV_TAKEOFF, MavFrame.GLOBAL_RELATIVE_ALT, param4=NAN, z=100.0)
+    mission = Mission(
+        HOME,
+        (
+            takeoff,  # already airborne: passed
+            _item(2, MavCmd.DO_SET_CAM_TRIGG_DIST, param1=50.0),  # no camera: passed
+            wp(3, 12000.0, 0.0, 3048.0),
+            wp(4, 12000.0, 12000.0, 3048.0),
+            _item(5, MavCmd.DO_JUMP, param1=3.0, param2=1.0),  # the two legs once more
+            _item(
+                6,
+                MavCmd.NAV_LOITER_TURNS,
+                MavFrame.GLOBAL_RELATIVE_ALT,
+                param1=1.0,
+                param3=4000.0,
+                x=lat,
+                y=lon,
+                z=3048.0,
+            ),
+            _item(
+                7,
+                MavCmd.NAV_LOITER_TO_ALT,
+                MavFrame.GLOBAL_RELATIVE_ALT,
+                param2=-4000.0,
+                x=lat,
+                y=lon,
+                z=2500.0,
+            ),
+            _item(8, MavCmd.DO_LAND_START),
+            _item(9, MavCmd.NAV_LAND, MavFrame.GLOBAL_RELATIVE_ALT, x=land_lat, y=land_lon),
+        ),
+    )
+    nav = F16Navigator()
+    ac = Kinematic()
+    nav.load(mission, ac.state())
+    nav.start()
+    outs, events, states = fly(nav, ac, 3000.0, stop=lambda out: out.complete)
+    order = reached(events)
+    assert order == [1, 2, 3, 4, 5, 3, 4, 5, 6, 7, 8, 9]  # the jump taken once
+    assert nav.jumps == {5: 1} and nav.complete
+    # one turn of the 4 km circle at 180 m/s: 2 pi 4000 / 180 = 140 s once established
+    established = [t for t, ev in events if isinstance(ev, OrbitEstablished) and ev.seq == 6]
+    done = [t for t, ev in events if isinstance(ev, ItemReached) and ev.seq == 6]
+    assert done[0] - established[0] == pytest.approx(2 * math.pi * 4000.0 / 180.0, rel=0.03)
+    # LOITER_TO_ALT: left once within 30 m of 2500 m
+    t7 = next(t for t, ev in events if isinstance(ev, ItemReached) and ev.seq == 7)
+    assert abs(states[round(t7 / DT), S.AGL] - 2500.0) <= 30.0
+    # the landing is an approach to a low pass at the F-16's lowest height, 1,000 ft
+    last_leg = [o for o in outs if o.current_seq == 9]
+    assert last_leg and last_leg[-1].setpoint.down_m == pytest.approx(-1000 * FT)
 
 
 def test_a_rejected_load_keeps_the_previous_mission():

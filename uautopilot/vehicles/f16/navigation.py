@@ -55,7 +55,7 @@ fuel on board.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from enum import Enum
 
 import numpy as np
@@ -64,12 +64,16 @@ from uautopilot.atmosphere import equivalent_airspeed, isa_density, speed_of_sou
 from uautopilot.errors import InvalidInputError
 from uautopilot.frames import wrap_angle
 from uautopilot.mission.model import (
+    CAMERA_COMMANDS,
+    CONDITION_COMMANDS,
     SPEED_DEFAULT,
     SPEED_NO_CHANGE,
     MavCmd,
     MavMissionResult,
     Mission,
     MissionError,
+    command_name,
+    jump_target_index,
     to_local,
 )
 from uautopilot.vehicles.events import CurrentItemChanged, ItemReached, MissionComplete, NavEvent
@@ -164,9 +168,11 @@ class F16NavParams:
 
 class _Kind(Enum):
     WAYPOINT = "waypoint"
-    ORBIT = "orbit"  # LOITER_UNLIM, LOITER_TIME, WAYPOINT with hold, RTL's end
+    ORBIT = "orbit"  # LOITER_UNLIM / TIME / TURNS / TO_ALT, NAV_DELAY, WAYPOINT with hold
     RTL = "rtl"
     SPEED = "speed"
+    JUMP = "jump"  # DO_JUMP / DO_JUMP_TAG: target_seq, repeat
+    PASS = "pass"  # reached at once: a takeoff (already airborne), DO items for a payload
 
 
 @dataclass(frozen=True)
@@ -182,6 +188,11 @@ class _Item:
     clockwise: bool = True
     hold_s: float = math.inf  # orbit time once established (inf: for ever)
     speed_m_s: float | None = None  # SPEED: the new speed
+    cmd: int = 0  # the MAV_CMD it came from
+    turns: float | None = None  # ORBIT: reached after this many turns once established
+    to_alt: bool = False  # ORBIT: reached once established at its altitude
+    target_seq: int = 0  # JUMP
+    repeat: int = 0  # JUMP: times taken in all, -1 for ever
 
 
 @dataclass(frozen=True)
@@ -196,10 +207,25 @@ class F16MissionPlan:
 
 
 def _cmd(command: int) -> str:
-    try:
-        return f"MAV_CMD_{MavCmd(command).name} ({command})"
-    except ValueError:
-        return str(command)
+    return command_name(command)
+
+
+#: Items the F-16 takes and passes at once: it carries no camera, gimbal or payload to act
+#: on (the items are accepted, as a mission for another aircraft may carry them), a landing
+#: sequence marker and jump tags are markers, a new home and a region of interest do not
+#: change where it flies, and conditions gate DO items it does not act on.
+_PASSED = (
+    CAMERA_COMMANDS
+    | CONDITION_COMMANDS
+    | {
+        MavCmd.DO_LAND_START,
+        MavCmd.JUMP_TAG,
+        MavCmd.DO_SET_HOME,
+        MavCmd.DO_SET_ROI,
+        MavCmd.DO_SET_ROI_LOCATION,
+        MavCmd.DO_SET_ROI_NONE,
+    }
+)
 
 
 def _items(mission: Mission, params: F16NavParams) -> list[_Item]:
@@ -210,14 +236,63 @@ def _items(mission: Mission, params: F16NavParams) -> list[_Item]:
         item, seq = li.item, li.seq
         cmd = item.command
         last = index == n - 1
-        if cmd in (MavCmd.NAV_TAKEOFF, MavCmd.NAV_LAND):
-            raise MissionError(
-                f"{_cmd(cmd)} is not flown by the F-16: it starts in the air and its mission "
-                "ends in an orbit; remove the item (use NAV_LOITER_UNLIM or RTL to end)",
-                seq=seq,
-                field="command",
-                result=MavMissionResult.UNSUPPORTED,
+        if cmd == MavCmd.NAV_TAKEOFF or cmd in _PASSED:  # a takeoff: already airborne
+            out.append(_Item(seq=seq, kind=_Kind.PASS, cmd=cmd))
+            continue
+        if cmd in (MavCmd.DO_JUMP, MavCmd.DO_JUMP_TAG):
+            target = local.items[jump_target_index(mission.items, index)].seq
+            repeat = int(item.param2)
+            out.append(_Item(seq=seq, kind=_Kind.JUMP, cmd=cmd, target_seq=target, repeat=repeat))
+            continue
+        if cmd == MavCmd.NAV_LAND:  # an approach to a low pass over the landing point
+            if not last:
+                raise _after_final(local.items[index + 1].seq, cmd, seq)
+            if li.north_m is None:  # land "here": the final orbit is flown where it is
+                out.append(_Item(seq=seq, kind=_Kind.PASS, cmd=cmd))
+                continue
+            out.append(
+                _Item(
+                    seq=seq,
+                    kind=_Kind.WAYPOINT,
+                    north_m=li.north_m,
+                    east_m=li.east_m,
+                    down_m=-params.min_height_m,
+                    radius_m=params.acceptance_radius_m,
+                    cmd=cmd,
+                )
             )
+            continue
+        if cmd == MavCmd.NAV_DELAY:
+            out.append(
+                _Item(
+                    seq=seq,
+                    kind=_Kind.ORBIT,
+                    radius_m=params.loiter_radius_m,
+                    hold_s=item.param1,
+                    cmd=cmd,
+                )
+            )
+            continue
+        if cmd in (MavCmd.NAV_LOITER_TURNS, MavCmd.NAV_LOITER_TO_ALT):
+            raw = item.param3 if cmd == MavCmd.NAV_LOITER_TURNS else item.param2
+            raw = 0.0 if math.isnan(raw) else raw
+            turns = item.param1 if cmd == MavCmd.NAV_LOITER_TURNS else None
+            out.append(
+                _Item(
+                    seq=seq,
+                    kind=_Kind.ORBIT,
+                    north_m=li.north_m,
+                    east_m=li.east_m,
+                    down_m=li.down_m,
+                    radius_m=abs(raw) if raw != 0.0 else params.loiter_radius_m,
+                    clockwise=raw >= 0.0,
+                    hold_s=0.0 if cmd == MavCmd.NAV_LOITER_TO_ALT else math.inf,
+                    cmd=cmd,
+                    turns=turns,
+                    to_alt=cmd == MavCmd.NAV_LOITER_TO_ALT,
+                )
+            )
+            continue
         if cmd == MavCmd.CONDITION_YAW:
             raise MissionError(
                 f"{_cmd(cmd)} does not apply to a fixed-wing aircraft (it cannot yaw in place); "
@@ -246,7 +321,7 @@ def _items(mission: Mission, params: F16NavParams) -> list[_Item]:
                 raise _after_final(local.items[index + 1].seq, cmd, seq)
             out.append(_Item(seq=seq, kind=_Kind.RTL, radius_m=params.loiter_radius_m))
             continue
-        if cmd == MavCmd.NAV_WAYPOINT:
+        if cmd in (MavCmd.NAV_WAYPOINT, MavCmd.NAV_SPLINE_WAYPOINT):  # a spline: a waypoint
             hold = 0.0 if math.isnan(item.param1) else item.param1
             radius = item.param2 if item.param2 > 0.0 else params.acceptance_radius_m
             if hold > 0.0:
@@ -305,12 +380,35 @@ def _items(mission: Mission, params: F16NavParams) -> list[_Item]:
             field="command",
             result=MavMissionResult.UNSUPPORTED,
         )
-    if not any(i.kind != _Kind.SPEED for i in out):
+    out = [replace(i, cmd=i.cmd or local.items[_index_of(local, i.seq)].command) for i in out]
+    if not any(i.kind in (_Kind.WAYPOINT, _Kind.ORBIT, _Kind.RTL) for i in out):
         raise MissionError(
             "the mission has no navigation item; give at least one waypoint",
             result=MavMissionResult.INVALID,
         )
     return out
+
+
+def _index_of(local, seq: int) -> int:
+    return next(k for k, li in enumerate(local.items) if li.seq == seq)
+
+
+def _flown_order(items: list[_Item]) -> list[_Item]:
+    """The items in the order they are flown: finite jumps taken their times (counts never
+    reset, as PX4 and ArduPilot count), an endless one once (fuel and time end it)."""
+    order, taken, index, steps = [], {}, 0, 0
+    while index < len(items) and steps < 100_000:
+        steps += 1
+        it = items[index]
+        if it.kind == _Kind.JUMP:
+            count = taken.get(it.seq, 0)
+            if (it.repeat == -1 and count < 1) or count < it.repeat:
+                taken[it.seq] = count + 1
+                index = next(k for k, x in enumerate(items) if x.seq >= it.target_seq)
+                continue
+        order.append(it)
+        index += 1
+    return order
 
 
 def _after_final(seq_after: int, cmd: int, seq: int) -> MissionError:
@@ -377,78 +475,93 @@ def check_f16_mission(
                 field="param2",
             )
 
-    for it in items:
+    names = {it.seq: _cmd(it.cmd) for it in items}
+    for it in _flown_order(items):
+        if it.kind in (_Kind.PASS, _Kind.JUMP):
+            continue
         if it.kind == _Kind.SPEED:
             speed = it.speed_m_s
             speeds_pending.append(it)
             continue
-        if it.kind == _Kind.RTL:
-            down = pos[2] if params.rtl_height_m is None else -params.rtl_height_m
-            down = min(down, -(terrain - home_alt) - params.min_height_m)
-            target = np.array([0.0, 0.0, down])
-        else:
-            north = pos[0] if it.north_m is None else it.north_m
-            east = pos[1] if it.east_m is None else it.east_m
-            down = pos[2] if it.down_m is None else it.down_m
-            target = np.array([north, east, down])
-            alt_amsl = home_alt - down
-            height = alt_amsl - terrain
-            if it.down_m is not None and height < params.min_height_m:
-                where = "below the terrain" if height < 0.0 else "too low"
-                raise MissionError(
-                    f"altitude {alt_amsl:.1f} m AMSL is {where}: {height:.1f} m above the "
-                    f"terrain ({terrain:.1f} m AMSL); the F-16 flies at least "
-                    f"{params.min_height_m:.1f} m ({params.min_height_m / FT:.0f} ft) above it",
-                    seq=it.seq,
-                    field="z",
-                )
-        alt_amsl = home_alt - target[2]
-        for sp in speeds_pending:
-            check_speed(sp.speed_m_s, alt_amsl, sp.seq)
-        speeds_pending.clear()
-        check_speed(speed, alt_amsl, it.seq)
-        horizontal = float(np.hypot(*(target[:2] - pos[:2])))
-        radius = params.turn_radius_m(speed)
-        climb = -(target[2] - pos[2])
-        if it.kind == _Kind.WAYPOINT:
-            if horizontal < params.min_leg_turn_radii * radius:
-                raise MissionError(
-                    f"the waypoint is {horizontal:.0f} m from the previous one; the F-16 at "
-                    f"{speed:.0f} m/s needs at least {params.min_leg_turn_radii * radius:.0f} m "
-                    f"({params.min_leg_turn_radii:g} turn radii of {radius:.0f} m at "
-                    f"{math.degrees(params.turn_bank_rad):.0f} deg bank) to line up on it",
-                    seq=it.seq,
-                    field="x",
-                )
-            limit = params.climb_max_rad if climb > 0 else params.descent_max_rad
-            room = max(horizontal - 0.5 * radius, 0.0)
-            if abs(climb) > room * math.tan(limit):
-                verb = "climb" if climb > 0 else "descent"
-                raise MissionError(
-                    f"the {verb} of {abs(climb):.0f} m over a {horizontal:.0f} m leg needs "
-                    f"{math.degrees(math.atan2(abs(climb), max(room, 1e-9))):.1f} deg of flight "
-                    f"path; the F-16 autopilot flies at most {math.degrees(limit):.0f} deg: "
-                    "move the waypoint further or change the altitude less",
-                    seq=it.seq,
-                    field="z",
-                )
-        else:  # an orbit: its radius must be flyable
-            if it.radius_m < radius:
-                raise MissionError(
-                    f"orbit radius {it.radius_m:.0f} m is tighter than the F-16's "
-                    f"{radius:.0f} m turn radius at {speed:.0f} m/s and "
-                    f"{math.degrees(params.turn_bank_rad):.0f} deg bank; give a larger "
-                    "radius (param3) or fly slower",
-                    seq=it.seq,
-                    field="param3",
-                )
-        leg = math.hypot(horizontal, climb)
-        route += leg
-        time_s += leg / speed
-        if it.kind in (_Kind.ORBIT, _Kind.RTL) and math.isfinite(it.hold_s):
-            time_s += it.hold_s
-            route += it.hold_s * speed
-        pos = target
+        try:
+            if it.kind == _Kind.RTL:
+                down = pos[2] if params.rtl_height_m is None else -params.rtl_height_m
+                down = min(down, -(terrain - home_alt) - params.min_height_m)
+                target = np.array([0.0, 0.0, down])
+            else:
+                north = pos[0] if it.north_m is None else it.north_m
+                east = pos[1] if it.east_m is None else it.east_m
+                down = pos[2] if it.down_m is None else it.down_m
+                target = np.array([north, east, down])
+                alt_amsl = home_alt - down
+                height = alt_amsl - terrain
+                if it.down_m is not None and height < params.min_height_m - 1e-6:
+                    where = "below the terrain" if height < 0.0 else "too low"
+                    raise MissionError(
+                        f"altitude {alt_amsl:.1f} m AMSL is {where}: {height:.1f} m above the "
+                        f"terrain ({terrain:.1f} m AMSL); the F-16 flies at least "
+                        f"{params.min_height_m:.1f} m ({params.min_height_m / FT:.0f} ft) above it",
+                        seq=it.seq,
+                        field="z",
+                    )
+            alt_amsl = home_alt - target[2]
+            for sp in speeds_pending:
+                check_speed(sp.speed_m_s, alt_amsl, sp.seq)
+            speeds_pending.clear()
+            check_speed(speed, alt_amsl, it.seq)
+            horizontal = float(np.hypot(*(target[:2] - pos[:2])))
+            radius = params.turn_radius_m(speed)
+            climb = -(target[2] - pos[2])
+            if it.kind == _Kind.WAYPOINT:
+                if horizontal < params.min_leg_turn_radii * radius:
+                    raise MissionError(
+                        f"the waypoint is {horizontal:.0f} m from the previous one; the F-16 "
+                        f"at {speed:.0f} m/s needs at least "
+                        f"{params.min_leg_turn_radii * radius:.0f} m "
+                        f"({params.min_leg_turn_radii:g} turn radii of {radius:.0f} m at "
+                        f"{math.degrees(params.turn_bank_rad):.0f} deg bank) to line up on it",
+                        seq=it.seq,
+                        field="x",
+                    )
+                limit = params.climb_max_rad if climb > 0 else params.descent_max_rad
+                room = max(horizontal - 0.5 * radius, 0.0)
+                if abs(climb) > room * math.tan(limit):
+                    verb = "climb" if climb > 0 else "descent"
+                    raise MissionError(
+                        f"the {verb} of {abs(climb):.0f} m over a {horizontal:.0f} m leg "
+                        f"needs {math.degrees(math.atan2(abs(climb), max(room, 1e-9))):.1f} deg "
+                        "of flight path; the F-16 autopilot flies at most "
+                        f"{math.degrees(limit):.0f} deg: "
+                        "move the waypoint further or change the altitude less",
+                        seq=it.seq,
+                        field="z",
+                    )
+            else:  # an orbit: its radius must be flyable
+                if it.radius_m < radius:
+                    raise MissionError(
+                        f"orbit radius {it.radius_m:.0f} m is tighter than the F-16's "
+                        f"{radius:.0f} m turn radius at {speed:.0f} m/s and "
+                        f"{math.degrees(params.turn_bank_rad):.0f} deg bank; give a larger "
+                        "radius (param3) or fly slower",
+                        seq=it.seq,
+                        field="param3",
+                    )
+            leg = math.hypot(horizontal, climb)
+            route += leg
+            time_s += leg / speed
+            if it.kind in (_Kind.ORBIT, _Kind.RTL) and math.isfinite(it.hold_s):
+                time_s += it.hold_s
+                route += it.hold_s * speed
+            pos = target
+        except MissionError as exc:
+            if exc.seq not in names:
+                raise
+            raise MissionError(
+                f"{names[exc.seq]}: {exc.detail}",
+                seq=exc.seq,
+                field=exc.field,
+                result=exc.mav_mission_result,
+            ) from None
     back = float(np.hypot(pos[0], pos[1]))
     time_s += back / speed
     needed = (time_s + params.fuel_reserve_s) * params.fuel_flow_kg_s
@@ -532,6 +645,7 @@ class F16Navigator:
         self._reset_progress()
 
     def _reset_progress(self) -> None:
+        self.jumps: dict[int, int] = {}  # DO_JUMP seq -> times taken (never reset in flight)
         self._index = 0
         self._started = False
         self._complete = False
@@ -600,7 +714,7 @@ class F16Navigator:
                 self._tangent_orbit(n, e, d, course)
             return self._orbit_output(n, e, course, V, dt, events, F16NavPhase.IDLE, 0)
         # An item reached this step hands over to the next one in the same step.
-        for _ in range(len(self._items) + 2):
+        for _ in range(4 * len(self._items) + 2):
             self._advance(n, e, d, events)
             if self._index >= len(self._items):  # the final orbit
                 if self._orbit is None:  # after a waypoint: a circle through where it is
@@ -614,7 +728,7 @@ class F16Navigator:
                 self._reach(it, events)
                 continue
             out = self._orbit_output(n, e, course, V, dt, events, F16NavPhase.ORBIT, it.seq)
-            if self._established and (math.isinf(it.hold_s) or self._orbit_time >= it.hold_s):
+            if self._established and self._orbit_done(it, d):
                 self._reach(it, events)
                 continue
             return out
@@ -627,16 +741,38 @@ class F16Navigator:
         while self._index < len(self._items) and not self._item_started:
             it = self._items[self._index]
             events.append(CurrentItemChanged(it.seq))
-            if it.kind == _Kind.SPEED:
-                self._speed = it.speed_m_s
+            if it.kind in (_Kind.SPEED, _Kind.PASS):
+                if it.kind == _Kind.SPEED:
+                    self._speed = it.speed_m_s
                 events.append(ItemReached(it.seq))
                 self._index += 1
+                continue
+            if it.kind == _Kind.JUMP:
+                events.append(ItemReached(it.seq))
+                count = self.jumps.get(it.seq, 0)
+                if it.repeat == -1 or count < it.repeat:
+                    self.jumps[it.seq] = count + 1
+                    self._index = next(
+                        k for k, x in enumerate(self._items) if x.seq >= it.target_seq
+                    )
+                else:
+                    self._index += 1
                 continue
             self._begin(it, n, e, d)
             self._item_started = True
         if self._index >= len(self._items) and not self._complete:
             self._complete = True
             events.append(MissionComplete())
+
+    def _orbit_done(self, it: _Item, d: float) -> bool:
+        """An established orbit item is done: LOITER_TO_ALT at its altitude (within 30 m),
+        LOITER_TURNS after its turns, a timed orbit after its time, an endless one at once
+        (the mission ends in it)."""
+        if it.to_alt:
+            return abs(d - self._target[2]) <= 30.0
+        if it.turns is not None:
+            return self._orbit_time >= it.turns * 2.0 * math.pi * it.radius_m / self._speed
+        return math.isinf(it.hold_s) or self._orbit_time >= it.hold_s
 
     def _reach(self, it: _Item, events: list[NavEvent]) -> None:
         events.append(ItemReached(it.seq))

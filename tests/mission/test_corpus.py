@@ -1,0 +1,204 @@
+"""The corpus of real mission files (tests/data/missions, sources in its SOURCES.md): each is
+loaded and flown by the quadrotor in process (``sim.flight.fly_mission``, what ``uautopilot
+fly`` runs), or refused with a message naming the item, the command by name and number, and
+the reason.
+
+Flights: short missions are flown to completion here; longer ones are flown for a bounded
+simulated time here (their first items reached, in order, on track) and to completion in the
+slow-marked test (measured on the 2-core VM: 20-50 s of wall time each).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from sim.flight import FlightConfig, fly_mission
+from uautopilot.cli.mission_files import load_mission
+from uautopilot.errors import InvalidInputError
+from uautopilot.mission.model import MissionError
+
+CORPUS = Path(__file__).resolve().parents[1] / "data" / "missions"
+FILES = sorted(p.name for p in CORPUS.iterdir() if p.name != "SOURCES.md")
+
+# Flown to completion here: (file, items it has, photos it takes).
+COMPLETE = {
+    "px4_MC_mission_box.plan": (6, 0),
+    "qgc_SectionTest.plan": (5, 0),
+    "ardupilot_copter_do_change_speed.txt": (10, 0),
+    "ardupilot_copter_nav_delay.txt": (4, 0),
+    "mavsdk_qgroundcontrol_sample.plan": (6, 1),
+    "px4_FW_mission_1.plan": (5, 0),
+    "px4_fw_mission.plan": (5, 0),
+    "qgc_simple_square.plan": (5, 0),
+}
+# Flown for `bound` simulated seconds here, to completion in the slow test: (items, bound s,
+# items reached by then at least).
+LONG = {
+    "ardupilot_AVC2013.txt": (8, 120.0, 1),
+    "ardupilot_copter_loiterturns_mission.txt": (5, 120.0, 2),
+    "ardupilot_copter_spline_mission.txt": (13, 120.0, 2),
+    "ardupilot_plane_ap-circuit.txt": (7, 100.0, 1),
+    "qgc_takeoff_mission_crlf.waypoints": (2, 60.0, 1),
+}
+SLOW_COMPLETE = [
+    "ardupilot_AVC2013.txt",
+    "ardupilot_copter_loiterturns_mission.txt",
+    "ardupilot_copter_spline_mission.txt",
+]
+
+_NO_TAKEOFF = "the vehicle is on the ground and the first navigation item is"
+# Refused when the file is read: what the message must say (item, command or frame, reason).
+REFUSED_AT_LOAD = {
+    "ardupilot_copter_gripper_mission.txt": (
+        "line 4 (item 2): MAV_CMD_DO_GRIPPER (211) is not supported: this vehicle carries no "
+        "gripper"
+    ),
+    "ardupilot_copter_parachute_mission.txt": (
+        "line 4 (item 2): MAV_CMD_DO_PARACHUTE (208) is not supported: this vehicle carries no "
+        "parachute"
+    ),
+    "ardupilot_copter_loiter_to_alt.txt": (
+        "line 5 (item 3): frame MAV_FRAME_GLOBAL_TERRAIN_ALT (10) (altitude above terrain) is "
+        "not supported for MAV_CMD_NAV_LOITER_TO_ALT (31): this autopilot has no terrain data"
+    ),
+    "ardupilot_plane_loiter_to_alt.txt": (
+        "line 3 (item 1): MAV_CMD_NAV_VTOL_TAKEOFF (84) is not supported: this vehicle is not a "
+        "VTOL"
+    ),
+    "px4_VTOL_mission_1.plan": (
+        "item 1 (mission.items[0]): MAV_CMD_NAV_VTOL_TAKEOFF (84) is not supported: this "
+        "vehicle is not a VTOL"
+    ),
+    "ardupilot_plane_items.txt": (
+        "line 16 (item 6): MAV_CMD_NAV_ARC_WAYPOINT (36) is not supported: arc waypoints are "
+        "not flown by this autopilot"
+    ),
+    "qgc_ArduPilotSITL-ArduCopter.plan": (
+        "item 6 (mission.items[5]): MAV_CMD_NAV_WAYPOINT (16) has QGC AltitudeMode 3 "
+        "(calculated above terrain) and no calculated altitude"
+    ),
+    "qgc_PX4SITL-PX4-MultiRotor.plan": (
+        "item 6 (mission.items[5]): MAV_CMD_NAV_WAYPOINT (16) has QGC AltitudeMode 3 "
+        "(calculated above terrain) and no calculated altitude"
+    ),
+    "dronekit_mpmission.txt": (
+        "line 3 (item 1): takeoff altitude 100.0 m AMSL is not above home (584.0 m AMSL)"
+    ),
+    "mavsdk_qgroundcontrol_sample_with_structured_scan.plan": (
+        "item 2 (mission.items[1]): ComplexItem 'StructureScan' stores no generated items"
+    ),
+    "mavsdk_qgroundcontrol_sample_with_survey_missing_items.plan": (
+        "item 2 (mission.items[1]): ComplexItem 'survey' stores no generated items "
+        "(TransectStyleComplexItem.Items is missing or empty)"
+    ),
+    "mavsdk_qgroundcontrol_sample_with_survey_wrong_version.plan": (
+        "item 2 (mission.items[1]): ComplexItem 'survey' version 9 is not a layout this "
+        "reader knows"
+    ),
+    "mavsdk_qgroundcontrol_sample_wrong_mission_version.plan": (
+        "mission version 7 is not supported; only version 2"
+    ),
+    "mavsdk_qgroundcontrol_sample_wrong_overall_version.plan": (
+        "plan version 42 is not supported; only version 1 is"
+    ),
+}
+# Loaded, refused by the quadrotor when the flight starts (fixed-wing missions without a
+# takeoff, a camera-only plan, a fence-only plan): what the message must say.
+REFUSED_AT_START = {
+    "ardupilot_copter_inf_loop.txt": f"item 1: {_NO_TAKEOFF} MAV_CMD_NAV_LOITER_TIME (19)",
+    "ardupilot_plane_CMAC-bigloop.txt": f"item 1: {_NO_TAKEOFF} MAV_CMD_NAV_WAYPOINT (16)",
+    "ardupilot_plane_do_change_speed.txt": f"item 1: {_NO_TAKEOFF} MAV_CMD_NAV_WAYPOINT (16)",
+    "mavsdk_mission_planner_sample.txt": f"item 1: {_NO_TAKEOFF} MAV_CMD_NAV_WAYPOINT (16)",
+    "qgc_MissionPlanner.waypoints": f"item 1: {_NO_TAKEOFF} MAV_CMD_NAV_WAYPOINT (16)",
+    "mavsdk_qgroundcontrol_sample_with_survey.plan": (
+        f"item 2: {_NO_TAKEOFF} MAV_CMD_NAV_WAYPOINT (16)"
+    ),
+    "mavsdk_qgroundcontrol_sample_with_digicam_control.plan": (
+        "the mission has no navigation item; add a MAV_CMD_NAV_TAKEOFF (22)"
+    ),
+    "mavsdk_qgroundcontrol_sample_without_mission.plan": "no mission: upload one first",
+}
+
+
+def test_every_file_is_in_the_sources_table_with_repository_path_and_commit():
+    rows = {}
+    for line in (CORPUS / "SOURCES.md").read_text().splitlines():
+        m = re.fullmatch(r"\| `([^`]+)` \| ([\w.-]+/[\w.-]+) \| `([^`]+)` \| (.+) \|", line)
+        if m:
+            rows[m[1]] = (m[2], m[3], m[4])
+    assert sorted(rows) == FILES
+    for repo, path, commit in rows.values():
+        assert path and (re.fullmatch(r"[0-9a-f]{40}", commit) or "not given" in commit)
+        assert repo.split("/")[0] in {"PX4", "ArduPilot", "mavlink", "dronekit"}
+    assert len(FILES) >= 25
+
+
+def test_the_corpus_covers_what_the_issue_asks_for():
+    raw = {name: (CORPUS / name).read_bytes() for name in FILES}
+    wpl = [n for n in FILES if raw[n].startswith(b"QGC WPL 110")]
+    assert any(b"\r\n" in raw[n] for n in wpl) and any(b"\r\n" not in raw[n] for n in wpl)
+    missions = {n: load_mission(CORPUS / n) for n in COMPLETE | LONG | REFUSED_AT_START}
+    commands = {it.command for m in missions.values() for it in m.items}
+    # jumps, loiters, spline, delay, speed, land start, camera / gimbal items
+    assert {177, 18, 19, 31, 82, 93, 178, 189, 203, 205, 206, 530, 2000} <= commands
+    plans = [n for n in FILES if n.endswith(".plan")]
+    assert any(b'"command": 195' in raw[n] for n in plans)  # ROI (in the terrain-refused
+    assert any(b'"command": 201' in raw[n] for n in plans)  # QGC plans)
+    assert any(b'"coordinate"' in raw[n] for n in plans)  # the older item layout
+    assert any(b'"complexItemType": "survey"' in raw[n] for n in plans)
+    assert any(b'"complexItemType": "StructureScan"' in raw[n] for n in plans)
+    fenced = load_mission(CORPUS / "px4_fw_mission.plan")  # fence sections, empty
+    assert fenced.fence.shapes == 0
+
+
+def test_refusals_at_load_name_the_item_the_command_and_the_reason():
+    for name, text in REFUSED_AT_LOAD.items():
+        with pytest.raises(MissionError) as info:
+            load_mission(CORPUS / name)
+        assert text in str(info.value), name
+
+
+def test_refusals_at_start_name_the_item_the_command_and_the_reason():
+    for name, text in REFUSED_AT_START.items():
+        mission = load_mission(CORPUS / name)
+        with pytest.raises(InvalidInputError) as info:
+            fly_mission(mission, FlightConfig(timeout_s=1.0))
+        assert text in str(info.value), name
+
+
+def test_every_file_is_classified():
+    assert sorted([*COMPLETE, *LONG, *REFUSED_AT_LOAD, *REFUSED_AT_START]) == FILES
+
+
+@pytest.mark.parametrize("name", sorted(COMPLETE))
+def test_short_missions_fly_to_completion(name):
+    items, photos = COMPLETE[name]
+    mission = load_mission(CORPUS / name)
+    s = fly_mission(mission).summary
+    assert s.completed and s.reason == "mission complete", name
+    assert (s.items_reached, s.items_total) == (items, items)
+    assert len(s.photos) == photos
+    assert s.max_tilt_deg < 45.0
+
+
+@pytest.mark.parametrize("name", sorted(LONG))
+def test_long_missions_fly_their_first_items_in_a_bounded_time(name):
+    items, bound, at_least = LONG[name]
+    mission = load_mission(CORPUS / name)
+    result = fly_mission(mission, FlightConfig(timeout_s=bound))
+    s = result.summary
+    assert s.items_total == items and s.reason == "timeout"
+    order = [int(label.split()[1]) for _, label in result.events if label.startswith("ItemR")]
+    assert len(order) >= at_least and order[:at_least] == list(range(1, at_least + 1))
+    assert s.max_tilt_deg < 45.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SLOW_COMPLETE)
+def test_long_missions_fly_to_completion(name):
+    items, _, _ = LONG[name]
+    s = fly_mission(load_mission(CORPUS / name)).summary
+    assert s.completed and (s.items_reached, s.items_total) == (items, items), name
