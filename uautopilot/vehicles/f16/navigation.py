@@ -339,8 +339,8 @@ def _items(mission: Mission, params: F16NavParams) -> list[_Item]:
             else:
                 if li.north_m is None:
                     raise MissionError(
-                        "a waypoint needs a position (latitude and longitude); 'here' is only "
-                        "meaningful for a loiter",
+                        f"{_cmd(cmd)}: a waypoint needs a position (latitude and longitude); "
+                        "'here' is only meaningful for a loiter",
                         seq=seq,
                         field="x",
                     )
