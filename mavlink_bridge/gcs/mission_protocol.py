@@ -166,16 +166,23 @@ class WireItem:
         scale = 1e7 if self.frame in GLOBAL_FRAMES else 1.0
         return tuple(math.nan if v == INT32_MAX else v / scale for v in (self.x, self.y))
 
-    def to_item(self, seq: int) -> MissionItem:
-        """The validated ``MissionItem`` with item number ``seq`` (raises MissionError)."""
+    def to_item(self, seq: int, *, item_offset: int = 0) -> MissionItem:
+        """The validated ``MissionItem`` with item number ``seq`` (raises MissionError).
+
+        item_offset: item number minus wire seq (1 in PX4 numbering, 0 in WPL numbering): a
+        DO_JUMP's param1 is a wire seq and becomes the item number it jumps to.
+        """
         x, y = self.coordinates()
+        param1 = self.param1
+        if self.command == MavCmd.DO_JUMP:
+            param1 += item_offset
         return MissionItem(
             seq=seq,
             frame=self.frame,
             command=self.command,
             current=self.current,
             autocontinue=self.autocontinue,
-            param1=self.param1,
+            param1=param1,
             param2=self.param2,
             param3=self.param3,
             param4=self.param4,
@@ -562,7 +569,8 @@ class MissionProtocol:
                 HomePosition(lat_deg=x, lon_deg=y, alt_amsl_m=wire.z)  # validates
                 up.has_home_item = True
             else:
-                item = wire.to_item(seq if up.has_home_item else seq + 1)
+                offset = 0 if up.has_home_item else 1
+                item = wire.to_item(seq + offset, item_offset=offset)
                 if self._home is not None:
                     check_item_in_mission(item, len(up.items), self._home)
                 up.items.append(item)

@@ -596,3 +596,29 @@ def test_statustext_fits_or_is_chunked():
     assert len({c.id for c in chunks}) == 1 and chunks[0].id != 0
     assert "".join(c.text for c in chunks) == text
     assert chunks[-1].text == ""  # the NUL-only chunk that ends a text filling 50 exactly
+
+
+def test_the_file_formats_items_go_over_the_wire_and_a_px4_jump_target_is_a_wire_seq():
+    proto = MissionProtocol(home=HOME)
+    items = px4_mission(5)  # 0 takeoff, 1 wp, 2 speed, 3 wp, 4 RTL
+    loiter = item_int(3, 6, 18, HOME.lat_deg, HOME.lon_deg, 10.0, (2.0, 0.0, 5.0, math.nan))
+    jump = mavlink.MAVLink_mission_item_int_message(1, 1, 4, 2, 177, 0, 1, 1, 2, 0, 0, 0, 0, 0, 0)
+    photo = mavlink.MAVLink_mission_item_int_message(
+        1, 1, 5, 2, 2000, 0, 1, 0, 2.0, 3, 0, 0, 0, 0.0, 0
+    )
+    rtl = mavlink.MAVLink_mission_item_int_message(1, 1, 6, 2, 20, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0)
+    ack = final_ack(upload(proto, [*items[:3], loiter, jump, photo, rtl]))
+    assert ack.type == MavMissionResult.ACCEPTED
+    mission = proto.active_mission
+    assert [it.command for it in mission.items] == [22, 16, 178, 18, 177, 2000, 20]
+    assert mission.items[4].param1 == 2.0  # wire seq 1 is item 2
+    # a wire item the vehicle cannot fly is refused by name and number, with the reason
+    vtol = mavlink.MAVLink_mission_item_int_message(1, 1, 1, 2, 3000, 0, 1, 4, 0, 0, 0, 0, 0, 0, 0)
+    out = send(proto, mavlink.MAVLink_mission_count_message(1, 1, 2, 0))
+    send(proto, items[0])
+    out = send(proto, vtol)
+    assert final_ack(out).type == MavMissionResult.UNSUPPORTED
+    assert (
+        "MAV_CMD_DO_VTOL_TRANSITION (3000) is not supported: this vehicle is not a VTOL"
+        in texts(out)
+    )
