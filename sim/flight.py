@@ -31,6 +31,9 @@ class FlightConfig:
 
     plant_params: the simulated vehicle (may differ from controller_params: mismatch).
     timeout_s: simulated-time limit, or None for 3x the mission's nominal duration + 60 s.
+    sensor_noise_std: None (the state as the link reports it, exactly) or 12 standard
+    deviations (state units) of white Gaussian noise added to the state the flight stack reads,
+    drawn from ``default_rng(sensor_noise_seed)`` (the campaigns' ``noise`` dispersion).
     """
 
     control_hz: float = 250.0
@@ -40,8 +43,17 @@ class FlightConfig:
     wind: WindModel | None = None
     navigator: NavigatorParams = field(default_factory=NavigatorParams)
     timeout_s: float | None = None
+    sensor_noise_std: tuple[float, ...] | None = None
+    sensor_noise_seed: int = 0
 
     def __post_init__(self) -> None:
+        if self.sensor_noise_std is not None:
+            std = np.asarray(self.sensor_noise_std, dtype=float)
+            if std.shape != (12,) or not np.all(np.isfinite(std)) or np.any(std < 0.0):
+                raise InvalidInputError(
+                    f"sensor_noise_std = {self.sensor_noise_std!r}: give 12 finite numbers >= 0 "
+                    "(one per state: position, velocity, angles, rates)"
+                )
         for name in ("control_hz", "physics_hz"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -145,6 +157,8 @@ def fly_mission(
     reached: list[int] = []
 
     x = np.zeros(12)
+    noise_std = None if cfg.sensor_noise_std is None else np.asarray(cfg.sensor_noise_std)
+    noise_rng = np.random.default_rng(cfg.sensor_noise_seed)
     takeoff_t = math.nan
     completed = False
     reason = "timeout"
@@ -152,7 +166,10 @@ def fly_mission(
     for k in range(n_steps):
         # --- the main loop: state -> flight stack (guidance, controller, gate) -> plant ------
         t = k * dt
-        y = measure(x)  # the state as the vehicle link reports it
+        if noise_std is None:
+            y = measure(x)  # the state as the vehicle link reports it
+        else:  # a noisy sensor, rounded as the link carries it
+            y = measure(x + noise_std * noise_rng.standard_normal(12))
         if k == 1:  # the ground station arms and starts the mission (after a first state)
             for ok, why in (guidance.can_arm(False), guidance.start_mission()):
                 if not ok:
