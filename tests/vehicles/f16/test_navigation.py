@@ -415,3 +415,16 @@ def test_isa_atmosphere():
     assert isa_density(11000.0) == pytest.approx(0.36392, rel=1e-4)
     assert speed_of_sound(0.0) == pytest.approx(340.294, abs=1e-3)
     assert equivalent_airspeed(180.0, 3048.0) == pytest.approx(180.0 * math.sqrt(0.73848), rel=1e-4)
+
+
+def test_a_plans_cruise_speed_is_flown_and_checked():
+    mission = Mission(HOME, (wp(1, 12000.0, 0.0, 3048.0),), cruise_speed_m_s=200.0)
+    nav = F16Navigator()
+    ac = Kinematic()
+    nav.load(mission, ac.state())
+    nav.start()
+    outs, _, _ = fly(nav, ac, 10.0)
+    assert outs[-1].setpoint.airspeed_m_s == 200.0
+    slow = Mission(HOME, (wp(1, 12000.0, 0.0, 3048.0),), cruise_speed_m_s=15.0)
+    with pytest.raises(MissionError, match="equivalent airspeed"):
+        nav.load(slow, ac.state())

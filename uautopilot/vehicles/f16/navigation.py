@@ -26,6 +26,7 @@ How a mission is flown:
   current one, at least ``min_height_m`` above home, or ``rtl_height_m`` if given): far away
   the orbit's vector field points at home, so this is "fly home and orbit" in one; reached
   when established, the last item.
+- A .plan's cruiseSpeed is the airspeed flown from ``start`` (and checked at load).
 - DO_CHANGE_SPEED: param1 0 (airspeed) or 1 (ground speed: the same in still air); param2 the
   speed in m/s, -1 no change, -2 back to ``cruise_speed_m_s``. Applies at once.
 - The mission ends in an orbit, not a landing: after a last waypoint the aircraft flies a
@@ -36,8 +37,15 @@ How a mission is flown:
   when established).
 - Before ``start`` the aircraft orbits the same way from where it was first seen;
   ``return_to_launch()`` flies home and orbits it at any time.
-- Not flown by a fixed-wing start in the air, rejected at load with the reason: NAV_TAKEOFF,
-  NAV_LAND, CONDITION_YAW, DO_CHANGE_SPEED of climb or descent speed.
+- NAV_TAKEOFF: the aircraft is already airborne; the item is passed. NAV_LAND: an approach to
+  a low pass over the landing point at ``min_height_m`` (it does not land), then the final
+  orbit; must be last. NAV_LOITER_TURNS: an orbit (radius |param3|) of param1 turns once
+  established; NAV_LOITER_TO_ALT: an orbit (radius |param2|) until within 30 m of z;
+  NAV_DELAY: an orbit of param1 s where it is; NAV_SPLINE_WAYPOINT: a waypoint.
+- DO_JUMP / DO_JUMP_TAG: as the quadrotor's (PX4's and ArduPilot's never-reset counts); the
+  load-time checks follow finite jumps and an endless one once. Camera, gimbal, ROI, home,
+  condition and land-start items are passed: the aircraft carries nothing they act on.
+- Rejected at load with the reason: CONDITION_YAW, DO_CHANGE_SPEED of climb or descent speed.
 
 Validation at load (:func:`check_f16_mission`, a ``MissionError`` naming the item, the field and
 the reason; the MAVLink MAV_MISSION_RESULT in ``mav_mission_result``): every altitude at least
@@ -641,6 +649,7 @@ class F16Navigator:
         self.plan: F16MissionPlan | None = None
         self._items: list[_Item] = []
         self._speed = self.params.cruise_speed_m_s
+        self._planned_speed: float | None = None
         self._orbit: tuple[float, float, float, float, bool] | None = None  # n, e, d, R, cw
         self._reset_progress()
 
@@ -664,14 +673,16 @@ class F16Navigator:
         any, stays).
         """
         x = S.check_state(state)
+        planned = mission.cruise_speed_m_s if isinstance(mission, Mission) else None
         plan = check_f16_mission(
             mission,
             self.params,
             start_ned=(float(x[S.N]), float(x[S.E]), float(x[S.D])),
             fuel_kg=float(x[S.FUEL]),
-            speed_m_s=self._speed,
+            speed_m_s=self._speed if planned is None else planned,
             terrain_amsl_m=terrain_amsl_m,
         )
+        self._planned_speed = planned  # a .plan's cruiseSpeed: flown from start()
         self.mission = mission
         self.plan = plan
         self._items = _items(mission, self.params)
@@ -682,6 +693,8 @@ class F16Navigator:
         if self.mission is None:
             raise InvalidInputError("no mission loaded; call load(mission, state) first")
         self._reset_progress()
+        if self._planned_speed is not None:
+            self._speed = self._planned_speed
         self._started = True
 
     def return_to_launch(self) -> None:

@@ -52,6 +52,25 @@ How a mission is flown (PX4's multicopter mission behaviour, simplified):
   carrot to a stop on its current line first, so the setpoint stays continuous and on the line.
   A commanded landing ends in Landed and DisarmRequested, without MissionComplete.
 - ``autocontinue`` is not acted on; every item continues.
+- DO_JUMP / DO_JUMP_TAG: to the target item (tag) param2 times in all, for ever if -1 (the
+  mission then never ends; ``record.endless`` names the item). A jump's count is never reset
+  (PX4's and ArduPilot's rule), so an inner loop runs its repeats once in the whole mission.
+- NAV_LOITER_TURNS (ArduCopter): to the nearest point of the circle of radius |param3| round
+  the position, then param1 turns along it (param3 > 0 clockwise), facing the centre; radius 0
+  turns on the spot. NAV_LOITER_TO_ALT: to the position, then to altitude z. NAV_DELAY: holds
+  param1 s. A loiter "here" at altitude 0 in a relative frame keeps the altitude (ArduPilot).
+- NAV_SPLINE_WAYPOINT: the carrot follows a cubic Hermite curve from where the leg starts to the
+  point, tangents by Catmull-Rom from the points before and after (so consecutive splines join
+  smoothly), altitude straight from point to point; its speed is capped by the curvature
+  (v^2 kappa <= accel_xy).
+- DO_SET_ROI_LOCATION / DO_SET_ROI / DO_SET_ROI_NONE: while a region of interest is set the yaw
+  setpoint points at it (rate limited), over the items' own yaw (PX4).
+- CONDITION_DELAY / CONDITION_DISTANCE (ArduPilot): the DO items after it run when param1 s
+  have passed, or the vehicle is within param1 m of the next navigation item's point, while that
+  item flies; if it ends first they are dropped.
+- DO_SET_HOME moves where RTL returns; DO_LAND_START is passed. Camera and gimbal items go to
+  ``uautopilot.mission.payload.Camera``; ``record`` has its photos and actions and the jumps.
+- A .plan's hoverSpeed is the horizontal speed until a DO_CHANGE_SPEED (and what -2 restores).
 """
 
 from __future__ import annotations
