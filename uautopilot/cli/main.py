@@ -164,6 +164,11 @@ def _cmd_fly_quadrotor(args: argparse.Namespace) -> int:
             wind=wind,
             timeout_s=args.timeout,
         )
+        if args.from_campaign:  # run K of a campaign: its plant, weather, noise and rates
+            from uautopilot.cli.campaign import flight_config, run_dispersion_from_results
+
+            dispersion, options = run_dispersion_from_results(args.from_campaign, args.run)
+            config = flight_config(dispersion, options)
         progress = Progress("fly", len(mission.items), show=progress_wanted(args.json))
         observers = [FlyObserver(progress)]
         recording = None
@@ -273,6 +278,7 @@ _PROGRAMS = {
     "sim": "sim.server",
     "run": "uautopilot.cli.run",
     "dashboard": "uautopilot.cli.dashboard",
+    "campaign": "uautopilot.cli.campaign",
 }
 
 
@@ -363,12 +369,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="record the flight for rerun (same entity paths as `dashboard`, plus "
         "the controller's internals)",
     )
+    fly.add_argument(
+        "--from-campaign",
+        default=None,
+        metavar="FILE.parquet",
+        help="re-fly run --run K of a campaign (its dispersion replaces --wind ... --seed)",
+    )
+    fly.add_argument("--run", type=int, default=0, metavar="K", help="the campaign's run (0)")
     fly.set_defaults(func=_cmd_fly)
 
     sub.add_parser(
         "sim", help="the lockstep simulator server (TCP 4560); see sim --help", add_help=False
     )
     sub.add_parser("run", help="the offboard autopilot runtime; see run --help", add_help=False)
+    sub.add_parser(
+        "campaign",
+        help="Monte Carlo of a mission on Dask workers; see campaign --help",
+        add_help=False,
+    )
     sub.add_parser(
         "dashboard",
         help="a live MAVLink stream or a .tlog in rerun; see dashboard --help",
