@@ -202,3 +202,52 @@ def test_long_missions_fly_to_completion(name):
     items, _, _ = LONG[name]
     s = fly_mission(load_mission(CORPUS / name)).summary
     assert s.completed and (s.items_reached, s.items_total) == (items, items), name
+
+
+def _expected_distance_photos(local) -> list[tuple[float, float]]:
+    """Where the distance trigger fires along the ideal path (the waypoints' polyline, 1 cm
+    steps): at a trigger item with param3 1, and each time the path is D metres (horizontal)
+    from the last photo, as uautopilot.mission.payload's rule says."""
+    import numpy as np
+
+    photos, dist, last, here = [], None, None, None
+    for li in local.items:
+        if li.command == 206:
+            dist = li.item.param1 if li.item.param1 > 0 else None
+            last = here
+            if li.item.param3 == 1:
+                photos.append(tuple(here))
+        elif li.north_m is not None:
+            there = np.array([li.north_m, li.east_m])
+            if here is not None and dist is not None:
+                steps = max(1, int(np.linalg.norm(there - here) / 0.01))
+                for f in np.linspace(0.0, 1.0, steps + 1)[1:]:
+                    p = here + (there - here) * f
+                    if np.linalg.norm(p - last) >= dist:
+                        photos.append(tuple(p))
+                        last = p
+            here = there
+    return photos
+
+
+def test_qgcs_survey_with_a_takeoff_in_front_takes_its_photos_where_the_trigger_says():
+    """The MAVSDK survey plan has no takeoff (the quadrotor refuses it on the ground): with one
+    put in front, its QGC-generated transects and DO_SET_CAM_TRIGG_DIST items are flown and the
+    photos are where the trigger distance puts them along the path."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from uautopilot.mission.model import MissionItem, to_local
+
+    survey = load_mission(CORPUS / "mavsdk_qgroundcontrol_sample_with_survey.plan")
+    takeoff = MissionItem(1, 3, 22, param4=float("nan"), x=float("nan"), y=float("nan"), z=50.0)
+    items = (takeoff, *(replace(it, seq=it.seq + 1) for it in survey.items))
+    mission = replace(survey, items=items)
+    s = fly_mission(mission).summary
+    assert s.completed and s.items_reached == s.items_total == 14
+    got = [(p["north_m"], p["east_m"]) for p in s.photos]
+    want = _expected_distance_photos(to_local(mission))
+    assert len(got) == len(want) >= 6
+    assert np.abs(np.array(got) - np.array(want)).max() < 0.5  # the vehicle tracks the legs
+    assert all(abs(p["down_m"] + 50.0) < 0.5 for p in s.photos)  # at the survey's 50 m

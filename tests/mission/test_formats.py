@@ -302,6 +302,15 @@ def test_complex_item_without_generated_items_is_refused_naming_them():
     assert "ComplexItem 'survey' version 9 is not a layout this reader knows" in str(
         _error(parse_plan, _plan([survey]))
     )
+    corridor = {"type": "ComplexItem", "complexItemType": "CorridorScan", "version": 2}
+    trigger = _simple(206, 2, (25, 0, 1, 0, 0, 0, 0))
+    corridor["TransectStyleComplexItem"] = {"Items": [_simple(), trigger, _simple()]}
+    mission = parse_plan(_plan([_simple(22, params=(0, 0, 0, None, 0, 0, 10)), corridor]))
+    assert [it.command for it in mission.items] == [22, 16, 206, 16]
+    scan = {"type": "ComplexItem", "complexItemType": "StructureScan", "version": 3}
+    assert "ComplexItem 'StructureScan' stores no generated items" in str(
+        _error(parse_plan, _plan([scan]))
+    )
 
 
 def test_plan_item_errors_name_item_and_field():
