@@ -149,7 +149,8 @@ def _schema(spec: CampaignSpec, meta: dict):
 class CampaignOutcome:
     runs_done: int
     runs_asked: int
-    wall_s: float
+    wall_s: float  # the whole campaign, the cluster's start and stop included
+    startup_s: float  # until the cluster was up (its start, or the connection)
     workers: int
     interrupted: bool
 
@@ -200,6 +201,7 @@ def run_campaign(
         client = Client(cluster)
     else:
         client = Client(scheduler, timeout=10)
+    startup = time.perf_counter() - t0
     schema = _schema(spec, meta)
     writer = pq.ParquetWriter(str(out_path), schema)
     done = 0
@@ -238,7 +240,7 @@ def run_campaign(
             client.close()
             if cluster is not None:
                 cluster.close()
-    return CampaignOutcome(done, runs, time.perf_counter() - t0, n_workers, interrupted)
+    return CampaignOutcome(done, runs, time.perf_counter() - t0, startup, n_workers, interrupted)
 
 
 def read_results(path: str | Path):
@@ -411,7 +413,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if bar is not None:
             bar.close()
-    rate = outcome.runs_done / outcome.wall_s if outcome.wall_s > 0 else math.nan
+    flying_s = outcome.wall_s - outcome.startup_s
+    rate = outcome.runs_done / flying_s if flying_s > 0 else math.nan
     if outcome.runs_done == 0:
         print("uautopilot campaign: interrupted (Ctrl-C) before any run finished", file=sys.stderr)
         return 130 if outcome.interrupted else 1
@@ -423,6 +426,7 @@ def main(argv: list[str] | None = None) -> int:
         "runs_asked": outcome.runs_asked,
         "interrupted": outcome.interrupted,
         "wall_s": outcome.wall_s,
+        "startup_s": outcome.startup_s,
         "runs_per_s": rate,
         "workers": outcome.workers,
         "spec": spec.as_dict(),
@@ -436,7 +440,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(
             f"campaign: {outcome.runs_done} runs of {mission_path} in {outcome.wall_s:.1f} s "
-            f"({rate:.2f} runs/s, {outcome.workers} workers) -> {out}"
+            f"({outcome.startup_s:.1f} s to start the cluster; {rate:.2f} runs/s on "
+            f"{outcome.workers} workers) -> {out}"
         )
         print(format_report(report))
         print(f"report: {report_dir / 'summary.json'}" + "".join(f", {p}" for p in plots))
