@@ -80,7 +80,7 @@ import numpy as np
 
 from uautopilot.errors import InvalidInputError
 from uautopilot.frames import wrap_angle
-from uautopilot.geodesy import geodetic_to_ned
+from uautopilot.geodesy import geodetic_to_ned, north_east
 from uautopilot.mission.model import HomePosition
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.f16 import state as S
@@ -404,16 +404,21 @@ class F16Sim:
         f = self._fdm
         x = np.empty(S.N_STATE)
         alt = f["position/h-sl-ft"] * FT
-        x[S.N], x[S.E], _ = geodetic_to_ned(  # north, east on the home-altitude surface
-            f["position/lat-geod-deg"], f["position/long-gc-deg"], alt, self.home
-        )
+        lat, lon = f["position/lat-geod-deg"], f["position/long-gc-deg"]
+        x[S.N], x[S.E], _ = geodetic_to_ned(lat, lon, alt, self.home)  # on home's surface
         x[S.D] = self.home.alt_amsl_m - alt  # down = -(alt - home alt), as geodetic_to_ned
-        x[S.VN] = f["velocities/v-north-fps"] * FT
-        x[S.VE] = f["velocities/v-east-fps"] * FT
+        # JSBSim's velocities and heading are in the aircraft's own north-east frame; turn
+        # them into home's (the meridians converge: 0.34 deg 8 km east of home at 78 N, any
+        # angle near a pole, where unturned the aircraft circled and reached nothing)
+        gamma = _meridian_convergence_rad(lat, lon, self.home)
+        c, s = math.cos(gamma), math.sin(gamma)
+        vn, ve = f["velocities/v-north-fps"] * FT, f["velocities/v-east-fps"] * FT
+        x[S.VN] = c * vn - s * ve
+        x[S.VE] = s * vn + c * ve
         x[S.VD] = f["velocities/v-down-fps"] * FT
         x[S.PHI] = f["attitude/phi-rad"]
         x[S.THETA] = f["attitude/theta-rad"]
-        x[S.PSI] = wrap_angle(f["attitude/psi-rad"])
+        x[S.PSI] = wrap_angle(f["attitude/psi-rad"] + gamma)
         x[S.P] = f["velocities/p-rad_sec"]
         x[S.Q] = f["velocities/q-rad_sec"]
         x[S.R] = f["velocities/r-rad_sec"]
@@ -481,6 +486,24 @@ def linearise(
 ) -> F16LinearModel:
     """JSBSim's linearisation of the f16 trimmed at ``initial`` (a fresh JSBSim instance)."""
     return F16Sim(initial, physics_hz=physics_hz).linearise()
+
+
+_CONVERGENCE_STEP_DEG = 1e-5  # ~1 m of latitude
+
+
+def _meridian_convergence_rad(lat_deg: float, lon_deg: float, home) -> float:
+    """The direction of the local north at (lat, lon) in home's north-east frame, clockwise
+    from home's north (rad): the direction of a short step north there, by
+    ``geodesy.north_east`` (a step south, reversed, within a step of the North Pole). 0 at
+    home's meridian; roughly (lon - home lon) * sin(lat) near home."""
+    step = (
+        _CONVERGENCE_STEP_DEG if lat_deg + _CONVERGENCE_STEP_DEG <= 90.0 else -_CONVERGENCE_STEP_DEG
+    )
+    n0, e0 = north_east(lat_deg, lon_deg, home)
+    n1, e1 = north_east(lat_deg + step, lon_deg, home)
+    if step < 0:
+        n1, e1 = 2 * n0 - n1, 2 * e0 - e1
+    return math.atan2(e1 - e0, n1 - n0)
 
 
 def linearise_trim(

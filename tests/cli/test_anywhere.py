@@ -221,3 +221,31 @@ def test_sitl_f16_south_due_north_and_across_the_antimeridian(home, first, tmp_p
     assert s.completed and s.waypoints_reached == s.waypoints_total == 2
     assert s.max_waypoint_distance_m <= 300.0
     assert s.max_waypoint_altitude_error_m <= 50 * 0.3048
+
+
+@pytest.mark.parametrize(
+    ("vehicle", "home", "first"),
+    [
+        # 1 m from the North Pole: the box's first leg goes over it
+        ("quadrotor", HomePosition(89.99999, 0.0, 10.0), "north"),
+        # 5.5 km from the pole, the 8 km first leg over it: JSBSim's velocities and heading
+        # are in the aircraft's own north, which there is far from home's north (meridians
+        # converge); the aircraft circled and reached nothing before they were turned
+        ("f16", HomePosition(89.95, 0.0, 10.0), "north"),
+        # (at 10 m: over the 2,800 m plateau the cruise speed is below the flap limit)
+        ("f16", HomePosition(-89.95, 120.0, 10.0), "east"),
+    ],
+    ids=["quadrotor north pole", "f16 north pole", "f16 south pole"],
+)
+def test_fly_over_a_pole(vehicle, home, first, tmp_path, capsys):
+    if vehicle == "quadrotor":
+        path = quadrotor_box(tmp_path / "pole.waypoints", home, first)
+    else:
+        path = f16_leg_and_turn(tmp_path / "pole.waypoints", home, first)
+    lons = [home.lon_deg] + [it.y for it in load_mission(path).items if it.command == 16]
+    assert max(lons) - min(lons) > 90.0  # home and the waypoints on several sides of the pole
+    s = _fly_json(capsys, ["fly", "--vehicle", vehicle, path, "--json"])
+    assert s["completed"] and s["items_reached"] == s["items_total"], s
+    if vehicle == "f16":
+        assert s["max_waypoint_distance_m"] <= 300.0
+        assert s["max_waypoint_altitude_error_m"] <= 50 * 0.3048
