@@ -24,6 +24,7 @@ from uautopilot.mission.model import Mission
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
+_STATUSTEXT_LEN = 50  # characters in one STATUSTEXT; a longer text comes in chunks
 
 
 class VehicleError(RuntimeError):
@@ -143,6 +144,7 @@ class GroundStation:
         wire = [
             WireItem.from_message(_item_int(item, seq)) for seq, item in enumerate(mission.items)
         ]
+        texts_before = len(self.progress.statustext)
         last_sent = mavlink.MAVLink_mission_count_message(1, 1, len(wire), 0)
         self.link.send(last_sent)
         sent_last_item = not wire
@@ -168,9 +170,27 @@ class GroundStation:
                     name = mavlink.enums["MAV_MISSION_RESULT"][msg.type].name
                     raise VehicleError(
                         f"{self.vehicle_name} refused the mission: {name}; "
-                        f"{' '.join(self.progress.statustext[-2:])}"
+                        f"{self._reason_since(texts_before)}"
                     )
         raise VehicleError(f"{self.vehicle_name} stopped answering during the mission upload")
+
+    def _reason_since(self, first: int, settle_s: float = 0.3, limit_s: float = 2.0) -> str:
+        """The STATUSTEXT the vehicle sent from ``progress.statustext[first]`` on, waiting
+        until none has come for ``settle_s`` (at most ``limit_s``): the reason may come after
+        the refusal itself (the vehicle rate-limits its STATUSTEXT) and in 50-character
+        chunks, which are joined back into one text."""
+        texts = self.progress.statustext
+        n, quiet_until = len(texts), time.monotonic() + settle_s
+        deadline = time.monotonic() + limit_s
+        while (now := time.monotonic()) < quiet_until and now < deadline:
+            self._pump(0.05)
+            if len(texts) > n:
+                n, quiet_until = len(texts), time.monotonic() + settle_s
+        out, full = "", True  # full: the piece before was a whole chunk (more follows)
+        for piece in texts[first:]:
+            out += piece if full else " " + piece
+            full = len(piece) == _STATUSTEXT_LEN
+        return out.strip()
 
     # --- commands --------------------------------------------------------------------------------
 
