@@ -127,3 +127,14 @@ def test_sim_and_run_check_their_output_paths_before_they_start(program, argv, o
     err = capsys.readouterr().err
     assert code == 2 and option in err and "/missing/dir" in err and "does not exist" in err
     assert time.monotonic() - t0 < 5.0  # no waiting for a peer first
+
+
+@pytest.mark.parametrize("value", ["-1", "nan", "x"])
+def test_gust_std_hint_names_the_option(value, capsys):
+    # it answered with WindModel's internals ("gust_std_ned_mps = [-1.0, -1.0, -0.5]") or a
+    # hint for another input ("check the sensor or estimator feeding it")
+    with pytest.raises(SystemExit) as exit_:
+        main(["fly", BOX, "--gust-std", value])
+    error = capsys.readouterr().err.strip().splitlines()[-1]
+    assert exit_.value.code == 2
+    assert "--gust-std" in error and ">= 0" in error and "sensor" not in error

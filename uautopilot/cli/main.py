@@ -48,6 +48,16 @@ def _positive(text: str) -> float:
     return value
 
 
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a number >= 0 (m/s)")
+    return value
+
+
 def _print_summary(summary, as_json: bool) -> None:
     data = summary.as_dict()
     if as_json:
@@ -331,7 +341,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fly.add_argument(
         "--gust-std",
-        type=float,
+        type=_non_negative,
         default=None,
         metavar="M_S",
         help="gust standard deviation in m/s (horizontal; half of it vertical)",

@@ -123,6 +123,9 @@ def lockstep_cpu() -> int | None:
     return max(cpus) if cpus else None
 
 
+_TAIL_LINES = 20  # of a child's stderr, kept to say why it failed
+
+
 class _Child:
     """One child process; threads pass its output on to ``log`` (None: dropped) and keep the
     last lines of its stderr, which say why it failed."""
@@ -157,16 +160,14 @@ class _Child:
             t.join(max(0.0, deadline - time.monotonic()))
 
     def failure(self) -> str:
-        """ "the autopilot process (uautopilot run) exited with status 2: <its message>"."""
+        """Why it ended, as "the autopilot process (uautopilot run) exited with status 2:
+        <its own last words on stderr>"."""
         with self._lock:
             lines = [line for line in self.stderr_tail if line.strip()]
         own = [line for line in lines if line.startswith(self.command + ":")]
         said = own[-2:] if own else lines[-2:]  # its own message, else a traceback's end
         text = f"the {self.name} process ({self.command}) exited with status {self.proc.returncode}"
         return text + (": " + " | ".join(said) if said else " (it printed nothing)")
-
-
-_TAIL_LINES = 20
 
 
 class _Processes:
