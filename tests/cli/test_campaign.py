@@ -207,3 +207,23 @@ def test_a_real_dask_scheduler_and_worker_on_loopback(short_mission, tmp_path, c
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(timeout=5)
+
+
+def test_the_default_campaign_and_options_over_a_campaign_file(tmp_path):
+    from uautopilot.campaign.dispersions import DEFAULT_DISPERSIONS
+
+    parser = campaign.build_parser()
+    spec, runs, mission = campaign._spec(parser.parse_args(["m.plan"]))
+    assert runs == campaign.DEFAULT_RUNS and mission == "m.plan"
+    assert spec.as_dict() == {
+        "seed": 0,
+        **{k: parse_distribution(v).text() for k, v in DEFAULT_DISPERSIONS.items()},
+    }
+    toml = tmp_path / "c.toml"
+    toml.write_text('runs = 7\nmission = "box.plan"\n[dispersions]\nseed = 3\nmass = "0.9:1.1"\n')
+    spec, runs, mission = campaign._spec(
+        parser.parse_args([f"--campaign={toml}", "--inertia=1.2", "--runs=5"])
+    )
+    assert runs == 5 and mission == str(tmp_path / "box.plan") and spec.seed == 3
+    assert spec.varying == ("mass",) and spec.dispersions["inertia"].a == 1.2
+    assert spec.dispersions["wind"].a == 0.0  # a file or an option: no default dispersions

@@ -62,6 +62,18 @@ NOMINAL = {
     "motor_lag": 0.0,
     "noise": 0.0,
 }
+#: the campaign flown when none is given (no dispersion option, no campaign file): a vehicle
+#: known to +/- 20 % in mass and inertia, +/- 10 % in motor constant, motors of up to 20 ms,
+#: up to 3 m/s of wind with gusts of up to 0.5 m/s, sensors up to the NOISE_STD_1 level
+DEFAULT_DISPERSIONS = {
+    "wind": "0:3",
+    "gust_std": "0:0.5",
+    "mass": "0.8:1.2",
+    "inertia": "0.8:1.2",
+    "motor_constant": "0.9:1.1",
+    "motor_lag": "0:0.02",
+    "noise": "0:1",
+}
 #: lower bounds of what each parameter may take (the scales must stay > 0)
 _POSITIVE = ("mass", "inertia", "motor_constant")
 
@@ -312,6 +324,7 @@ def draw_run(spec: CampaignSpec, run: int) -> RunDispersion:
 
 
 __all__ = [
+    "DEFAULT_DISPERSIONS",
     "NOISE_STD_1",
     "NOMINAL",
     "PARAMETERS",

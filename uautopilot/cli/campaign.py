@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from uautopilot.campaign.dispersions import (
+    DEFAULT_DISPERSIONS,
     PARAMETERS,
     CampaignSpec,
     RunDispersion,
@@ -120,6 +121,12 @@ def fly_run(mission, spec: CampaignSpec, run: int, options: FlyOptions = FlyOpti
     return row
 
 
+def _warm_up() -> None:
+    import sim.flight  # noqa: F401
+
+    flight_config(draw_run(CampaignSpec(), 0))
+
+
 def fly_chunk(mission, spec: CampaignSpec, runs: list[int], options: FlyOptions) -> list[dict]:
     """The Dask task: fly several runs in a row."""
     return [fly_run(mission, spec, k, options) for k in runs]
@@ -201,6 +208,13 @@ def run_campaign(
         client = Client(cluster)
     else:
         client = Client(scheduler, timeout=10)
+    try:
+        client.run(_warm_up)  # every worker imports the flight now: start-up, not runs/s
+    except BaseException:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+        raise
     startup = time.perf_counter() - t0
     schema = _schema(spec, meta)
     writer = pq.ParquetWriter(str(out_path), schema)
@@ -310,7 +324,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="uautopilot campaign",
         description="Fly MISSION many times with dispersions (Monte Carlo) on Dask workers; "
         "stream the runs to Parquet, print the report. Each value is a number (1.2), a range "
-        "(0.9:1.1, uniform) or a normal law (normal:1,0.05). Exit 0 when every run was flown.",
+        "(0.9:1.1, uniform) or a normal law (normal:1,0.05). With no dispersion option and no "
+        "campaign file the default campaign is flown: "
+        + ", ".join(f"{k} {v}" for k, v in DEFAULT_DISPERSIONS.items())
+        + ". Exit 0 when every run was flown.",
     )
     p.add_argument("mission", nargs="?", default=None, help="mission file (.plan, .waypoints)")
     p.add_argument("--campaign", metavar="FILE.toml", help="campaign file (runs, dispersions)")
@@ -353,10 +370,12 @@ def _spec(args) -> tuple[CampaignSpec, int, str]:
     if mission is None:
         raise InvalidInputError("give MISSION (or a campaign file with mission = ...)")
     dispersions = dict(file_spec.dispersions) if file_spec else {}
-    for name in PARAMETERS:
+    given = [n for n in PARAMETERS if getattr(args, n) is not None]
+    if file_spec is None and not given:  # the default campaign (DEFAULT_DISPERSIONS)
+        dispersions = {n: parse_distribution(t, n) for n, t in DEFAULT_DISPERSIONS.items()}
+    for name in given:
         text = getattr(args, name)
-        if text is not None:
-            dispersions[name] = parse_distribution(text, "--" + name.replace("_", "-"))
+        dispersions[name] = parse_distribution(text, "--" + name.replace("_", "-"))
     seed = args.seed if args.seed is not None else (file_spec.seed if file_spec else 0)
     runs = args.runs if args.runs is not None else (runs or DEFAULT_RUNS)
     return CampaignSpec(dispersions, seed), runs, mission
