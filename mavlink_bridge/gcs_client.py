@@ -20,7 +20,7 @@ from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.link import Link, LossModel
 from mavlink_bridge.signing import Signing
 from mavlink_bridge.tlog import TlogWriter
-from uautopilot.mission.model import Mission
+from uautopilot.mission.model import MavCmd, Mission
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
@@ -254,6 +254,9 @@ def _item_int(item, seq: int):
     else:
         xi, yi = round(x), round(y)
     frame = {0: 5, 3: 6}.get(item.frame, item.frame)  # the _INT frames on the wire
+    param1 = item.param1
+    if item.command == MavCmd.DO_JUMP:  # its target is a wire seq: item number - 1 here
+        param1 -= 1
     return mavlink.MAVLink_mission_item_int_message(
         1,
         1,
@@ -262,7 +265,7 @@ def _item_int(item, seq: int):
         item.command,
         1 if seq == 0 else 0,
         int(item.autocontinue),
-        item.param1,
+        param1,
         item.param2,
         item.param3,
         item.param4,

@@ -1,0 +1,57 @@
+"""The new mission items over MAVLink: a mission with a jump, an orbit, a spline, an ROI and
+camera items, uploaded through the mission protocol and flown in SITL (two processes, lockstep),
+follows the same trajectory as the in-process flight of the same mission."""
+
+import math
+
+import numpy as np
+
+from sim.flight import fly_mission
+from uautopilot.cli.sitl import fly_sitl
+from uautopilot.mission.model import (
+    DEFAULT_HOME,
+    MavCmd,
+    MavFrame,
+    Mission,
+    MissionItem,
+    ned_to_geodetic,
+)
+
+REL, MIS = MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.MISSION
+NAN = math.nan
+
+
+def _latlon(north, east):  # degE7, as MISSION_ITEM_INT carries them, so both fly the same
+    lat, lon, _ = ned_to_geodetic(north, east, 0.0, DEFAULT_HOME)
+    return round(lat, 7), round(lon, 7)
+
+
+def _at(seq, cmd, north, east, alt=5.0, **params):
+    lat, lon = _latlon(north, east)
+    return MissionItem(seq, REL, cmd, param4=NAN, x=lat, y=lon, z=alt, **params)
+
+
+def test_jump_orbit_spline_roi_and_camera_items_fly_the_same_over_mavlink():
+    roi_lat, roi_lon = _latlon(0.0, 15.0)
+    items = (
+        MissionItem(1, REL, MavCmd.NAV_TAKEOFF, param4=NAN, x=NAN, y=NAN, z=5.0),
+        MissionItem(2, MIS, MavCmd.DO_SET_CAM_TRIGG_DIST, param1=4.0, param3=1.0),
+        _at(3, MavCmd.NAV_WAYPOINT, 6.0, 0.0),
+        _at(4, MavCmd.NAV_SPLINE_WAYPOINT, 6.0, 6.0),
+        MissionItem(5, MIS, MavCmd.DO_JUMP, param1=3.0, param2=1.0),
+        MissionItem(6, REL, MavCmd.DO_SET_ROI_LOCATION, x=roi_lat, y=roi_lon, z=0.0),
+        _at(7, MavCmd.NAV_LOITER_TURNS, 0.0, 6.0, param1=1.0, param3=3.0),
+        MissionItem(8, MIS, MavCmd.NAV_RETURN_TO_LAUNCH),
+    )
+    mission = Mission(DEFAULT_HOME, items)
+    local = fly_mission(mission)
+    sitl = fly_sitl(mission, timeout_s=300)
+    assert local.summary.completed and sitl.summary.completed
+    assert sitl.summary.items_reached == local.summary.items_reached == len(items)
+    assert local.summary.jumps == ((5, 1),) and len(local.summary.photos) >= 6
+    k0 = int(np.argmax(local.commands.any(axis=1)))
+    j0 = int(np.argmax(sitl.sim_record["commands"].any(axis=1)))
+    n = len(local.states) - k0
+    sim_states = sitl.sim_record["states"][j0 + 1 : j0 + 1 + n]
+    assert len(sim_states) == n, "the SITL flight ended at another step than the in-process one"
+    np.testing.assert_allclose(sim_states[:, :3], local.states[k0:, :3], rtol=0, atol=1e-6)
