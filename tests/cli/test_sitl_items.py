@@ -5,6 +5,7 @@ follows the same trajectory as the in-process flight of the same mission."""
 import math
 
 import numpy as np
+import pytest
 
 from sim.flight import fly_mission
 from uautopilot.cli.sitl import fly_sitl
@@ -54,4 +55,24 @@ def test_jump_orbit_spline_roi_and_camera_items_fly_the_same_over_mavlink():
     n = len(local.states) - k0
     sim_states = sitl.sim_record["states"][j0 + 1 : j0 + 1 + n]
     assert len(sim_states) == n, "the SITL flight ended at another step than the in-process one"
+    np.testing.assert_allclose(sim_states[:, :3], local.states[k0:, :3], rtol=0, atol=1e-6)
+
+
+@pytest.mark.slow  # 177 s of flight: ~45 s of wall time in two processes
+def test_a_real_ardupilot_mission_flies_the_same_over_mavlink():
+    """ArduPilot's DO_CHANGE_SPEED autotest mission (tests/data/missions): uploaded, flown in
+    SITL, on the in-process trajectory (its coordinates are whole degE7, as the wire carries)."""
+    from pathlib import Path
+
+    from uautopilot.cli.mission_files import load_mission
+
+    corpus = Path(__file__).resolve().parents[1] / "data" / "missions"
+    mission = load_mission(corpus / "ardupilot_copter_do_change_speed.txt")
+    local = fly_mission(mission)
+    sitl = fly_sitl(mission, timeout_s=600)
+    assert sitl.summary.completed and sitl.summary.items_reached == 10
+    k0 = int(np.argmax(local.commands.any(axis=1)))
+    j0 = int(np.argmax(sitl.sim_record["commands"].any(axis=1)))
+    n = len(local.states) - k0
+    sim_states = sitl.sim_record["states"][j0 + 1 : j0 + 1 + n]
     np.testing.assert_allclose(sim_states[:, :3], local.states[k0:, :3], rtol=0, atol=1e-6)
