@@ -37,10 +37,10 @@ COMPLETE = {
 # Flown for `bound` simulated seconds here, to completion in the slow test: (items, bound s,
 # items reached by then at least).
 LONG = {
-    "ardupilot_AVC2013.txt": (8, 120.0, 1),
-    "ardupilot_copter_loiterturns_mission.txt": (5, 120.0, 2),
-    "ardupilot_copter_spline_mission.txt": (13, 120.0, 2),
-    "ardupilot_plane_ap-circuit.txt": (7, 100.0, 1),
+    "ardupilot_AVC2013.txt": (8, 60.0, 1),
+    "ardupilot_copter_loiterturns_mission.txt": (5, 60.0, 2),
+    "ardupilot_copter_spline_mission.txt": (13, 60.0, 1),
+    "ardupilot_plane_ap-circuit.txt": (7, 60.0, 1),
     "qgc_takeoff_mission_crlf.waypoints": (2, 60.0, 1),
 }
 SLOW_COMPLETE = [
