@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -43,12 +43,17 @@ from mavlink_bridge.gcs.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost
 from mavlink_bridge.gcs.mission_protocol import MissionProtocol
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.offboard import OffboardReceiver
-from mavlink_bridge.gcs.parameters import DataLinkLossAction, ParameterTable, default_specs
+from mavlink_bridge.gcs.parameters import (
+    DataLinkLossAction,
+    ParameterTable,
+    battery_levels,
+    default_specs,
+)
 from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot, statustext
 from mavlink_bridge.hil.vehicles import CODECS
 from mavlink_bridge.link import LossModel
 from mavlink_bridge.signing import Signing, SignMode
-from mavlink_bridge.sim_link import SimulatorLink
+from mavlink_bridge.sim_link import SimulatorLink, SimulatorLinkError
 from mavlink_bridge.tlog import TlogWriter
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import DEFAULT_HOME, HomePosition
@@ -59,11 +64,24 @@ from uautopilot.vehicles.events import (
     MissionState,
     ModeChanged,
 )
+from uautopilot.vehicles.quadrotor.battery import Battery, BatteryLevel, BatteryLevels
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains
 from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 from uautopilot.vehicles.registry import DEFAULT, vehicle
+
+#: a simulator silent this long is named to the ground stations (STATUSTEXT, MAV_STATE_CRITICAL)
+STALL_NOTICE_S = 2.0
+#: while the simulator is silent, the ground stations are served this often
+_STALL_POLL_S = 0.05
+
+_CHARGE_STATES = {
+    BatteryLevel.OK: mavlink.MAV_BATTERY_CHARGE_STATE_OK,
+    BatteryLevel.LOW: mavlink.MAV_BATTERY_CHARGE_STATE_LOW,
+    BatteryLevel.CRITICAL: mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL,
+    BatteryLevel.EMERGENCY: mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY,
+}
 
 _ACTIONS = {
     DataLinkLossAction.DISABLED: FailsafeAction.NONE,
@@ -82,7 +100,9 @@ class RuntimeConfig:
     home: HomePosition = DEFAULT_HOME
     #: the flight stack's rate; None: the vehicle's (quadrotor 250 Hz, F-16 100 Hz)
     control_hz: float | None = None
-    sim_timeout_s: float = 2.0
+    #: wall time without a simulator state before the autopilot gives up (a stall is named
+    #: to the ground stations after STALL_NOTICE_S and waited out until then)
+    sim_timeout_s: float = 10.0
     connect_timeout_s: float = 10.0
     controller_params: QuadrotorParams = THESIS_QUADROTOR
     navigator: NavigatorParams = field(default_factory=NavigatorParams)
@@ -166,6 +186,9 @@ class AutopilotRuntime:
                 None, auth.sign_mode, allow_unsigned=auth.allow_unsigned, key_path=key_path
             )
         self.authority = Authority(auth)
+        self.battery = Battery(spec.battery) if spec.battery is not None else None
+        self.battery_levels = BatteryLevels()
+        self._battery_level = BatteryLevel.OK
         self._apply_params(self.params.take_changes())
         self._tlog = TlogWriter(cfg.tlog_path) if cfg.tlog_path else None
         self._observers = tuple(cfg.observers)
@@ -206,6 +229,7 @@ class AutopilotRuntime:
         self.reached_usec: list[int] = []  # the time_usec of the state each item was reached at
         self.steps = 0
         self._time_usec = 0
+        self._last_state_wall: float | None = None
 
     @property
     def guidance(self):
@@ -225,7 +249,7 @@ class AutopilotRuntime:
         self.sim.connect()
         stack = self.stack
         while True:
-            step = self.sim.receive_state()  # 1. state
+            step = self._receive_state()  # 1. state
             t_sim, t_wall, x = step.time_s, time.monotonic(), self.hil.state_of(step)
             self._time_usec = step.time_usec
             self.endpoint.poll(t_sim, t_wall)  # 2. ground stations
@@ -233,12 +257,72 @@ class AutopilotRuntime:
             u, g = stack.step(x, self.dt, self.offboard.setpoint)  # 3.-5. guidance, control, gate
             self.sim.send(self.hil.encode_actuators(u, step.time_usec, g.armed))  # 6. actuators
             out += self._report(g)
+            if self.battery is not None:
+                out += self._drain(u)
             self.telemetry.update(self._snapshot(t_sim, x, u, g))
             self.endpoint.send(out)
             self._log(step.time_usec, x, u, g)
             self.steps += 1
             if cfg.duration_s is not None and t_sim >= cfg.duration_s:
                 return
+
+    def _receive_state(self):
+        """The next state; while the simulator is silent, the ground stations are still
+        served (heartbeats, commands), told after STALL_NOTICE_S, and told before the
+        autopilot gives up (after ``sim_timeout_s``, or at once if the simulator is gone)."""
+        sim = self.sim
+        try:
+            step = sim.receive_state(wait_s=_STALL_POLL_S)
+            if step is None:
+                step = self._wait_out_stall()
+        except SimulatorLinkError as exc:
+            self._tell_lost(exc)
+            raise
+        self._last_state_wall = time.monotonic()
+        return step
+
+    def _wait_out_stall(self):
+        sim = self.sim
+        limit = self.config.sim_timeout_s
+        since = self._last_state_wall if self._last_state_wall is not None else time.monotonic()
+        noticed = False
+        while True:
+            now = time.monotonic()
+            silent = now - since
+            if silent >= limit:
+                raise sim.silence_error(silent)
+            if not noticed and silent >= STALL_NOTICE_S:
+                noticed = True
+                self.telemetry.system_status = mavlink.MAV_STATE_CRITICAL
+                self.endpoint.send(
+                    statustext(
+                        mavlink.MAV_SEVERITY_WARNING,
+                        f"simulator silent {silent:.1f} s; waiting up to {limit:g} s",
+                    )
+                )
+            self.endpoint.poll(None, now)  # heartbeats and answers go on
+            step = sim.receive_state(wait_s=_STALL_POLL_S)
+            if step is not None:
+                if noticed:
+                    self.telemetry.system_status = None
+                    self.endpoint.send(
+                        statustext(
+                            mavlink.MAV_SEVERITY_NOTICE,
+                            f"simulator back after {time.monotonic() - since:.1f} s",
+                        )
+                    )
+                return step
+
+    def _tell_lost(self, exc: SimulatorLinkError) -> None:
+        """Tell the ground stations the vehicle is lost before the autopilot exits."""
+        self.telemetry.system_status = mavlink.MAV_STATE_EMERGENCY
+        try:
+            self.endpoint.send([self.telemetry.heartbeat()])
+            self.endpoint.send(
+                statustext(mavlink.MAV_SEVERITY_CRITICAL, f"autopilot stopping: {exc}")
+            )
+        except OSError:  # pragma: no cover - the ground-station socket itself failed
+            pass
 
     # --- keeping the pieces in step ------------------------------------------------------------
 
@@ -269,11 +353,38 @@ class AutopilotRuntime:
         self.failsafe.action = _ACTIONS[DataLinkLossAction(int(values["NAV_DLL_ACT"]))]
         self.authority.gcs_sysids = (int(values["MAV_GCS_SYSID"]), int(values["MAV_GCS_SYSID_HI"]))
         self.signing.mode = SignMode(int(values["MAV_SIGN_MODE"]))
+        self.commander.max_altitude_m = float(values["GF_MAX_VER_DIST"])
+        self.battery_levels = battery_levels(values)
+        if self.battery is not None:
+            capacity_ah = float(values["BAT1_CAPACITY"]) / 1000.0
+            if capacity_ah != self.battery.params.capacity_ah:  # the charge left stays
+                self.battery.params = replace(self.battery.params, capacity_ah=capacity_ah)
         return [
             m
             for text in self.stack.apply_params(values)
             for m in statustext(mavlink.MAV_SEVERITY_ERROR, text)
         ]
+
+    def _drain(self, u) -> list:
+        """The battery drawn by this step's command; a new low-battery level is told and, in
+        the air, acted on (COM_LOW_BAT_ACT) through the commander's failsafe."""
+        self.battery.step(u, self.dt)
+        level = self.battery_levels.level(self.battery.remaining)
+        if level <= self._battery_level:
+            return []
+        self._battery_level = level
+        pct = 100.0 * self.battery.remaining
+        severity = (
+            mavlink.MAV_SEVERITY_WARNING
+            if level is BatteryLevel.LOW
+            else (mavlink.MAV_SEVERITY_CRITICAL)
+        )
+        out = statustext(severity, f"battery {level.name.lower()}: {pct:.0f} % remaining")
+        response = self.battery_levels.response(level)
+        if response is not None:
+            action = FailsafeAction.RETURN if response == "return" else FailsafeAction.LAND
+            out += self.commander.apply_failsafe(action)
+        return out
 
     def _report(self, g) -> list:
         out: list = []
@@ -312,7 +423,20 @@ class AutopilotRuntime:
             setpoint=sp if isinstance(sp := g.setpoint, PositionSetpointNed) else None,
             attitude_target=self.stack.attitude_target(),
             alpha_deg=self.stack.alpha_deg(x),
+            **self._battery_fields(),
         )
+
+    def _battery_fields(self) -> dict:
+        b = self.battery
+        if b is None:
+            return {}
+        return {
+            "battery_voltage_v": b.voltage_v,
+            "battery_remaining_pct": round(100.0 * b.remaining),
+            "battery_current_a": b.current_a,
+            "battery_consumed_mah": b.consumed_mah,
+            "battery_charge_state": _CHARGE_STATES[self._battery_level],
+        }
 
     def _log(self, time_usec: int, x, u, g) -> None:
         for observer in self._observers:

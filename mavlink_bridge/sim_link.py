@@ -246,10 +246,12 @@ class SimulatorLink:
 
     # --- lockstep -------------------------------------------------------------------------
 
-    def receive_state(self) -> SimulatorStep:
-        """Block until the next step's state arrives (SimulatorLinkError after timeout_s)."""
+    def receive_state(self, wait_s: float | None = None) -> SimulatorStep | None:
+        """Block until the next step's state arrives: SimulatorLinkError after timeout_s, or,
+        with ``wait_s``, None once ``wait_s`` has passed without one (the caller keeps other
+        work going while the simulator is stalled and decides when to give up)."""
         link = self.link
-        deadline = time.monotonic() + self.timeout_s
+        deadline = time.monotonic() + (self.timeout_s if wait_s is None else wait_s)
         pending = self._pending
         while True:
             while pending:
@@ -258,6 +260,8 @@ class SimulatorLink:
                     return step
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
+                if wait_s is not None:
+                    return None
                 raise SimulatorLinkError(
                     f"{self.name} sent no state ({self._state_type}) for {self.timeout_s} s"
                     f"{self._since()}; is `uautopilot sim` running?",
@@ -269,6 +273,14 @@ class SimulatorLink:
                 raise SimulatorLinkError(
                     f"{self.name} closed the connection{self._since()}", "closed"
                 ) from exc
+
+    def silence_error(self, silent_s: float) -> SimulatorLinkError:
+        """The error of a simulator that has sent no state for ``silent_s``."""
+        return SimulatorLinkError(
+            f"{self.name} sent no state ({self._state_type}) for {silent_s:.1f} s"
+            f"{self._since()}; is `uautopilot sim` running?",
+            "timeout",
+        )
 
     def _since(self) -> str:
         if self._last_time is None:

@@ -67,7 +67,14 @@ DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 4560
 DEFAULT_DT_S = 0.004  # 250 Hz control
 DEFAULT_SUBSTEPS = 4  # 1 kHz physics
-DEFAULT_TIMEOUT_S = 2.0
+#: wall time without actuator controls before the autopilot counts as gone (a stall is named on
+#: stderr after STALL_NOTICE_S and waited out until then: a 3 s pause is survived)
+DEFAULT_TIMEOUT_S = 10.0
+STALL_NOTICE_S = 2.0
+#: once the autopilot is gone, the vehicle is simulated with every command channel at 0 (motors
+#: off: a quadrotor falls; the F-16 at idle with centred surfaces) until it rests on the ground
+#: or for this much sim time at most
+FALL_LIMIT_S = 120.0
 
 _GPS_PERIOD_USEC = round(1e6 / GPS_RATE_HZ)
 
@@ -421,7 +428,12 @@ class SimulatorServer:
                     # the run is complete; an autopilot gone before the final state is fine
                 if last:
                     break
-                u, armed = self._wait_actuators(link, t_usec)
+                try:
+                    u, armed = self._wait_actuators(link, t_usec)
+                except AutopilotLinkError as exc:
+                    if exc.reason not in ("closed", "timeout"):
+                        raise
+                    raise self._fall(exc, x, k) from exc
                 previous = x
                 x = vehicle.step(x, u, dt)
                 if history:
@@ -432,6 +444,44 @@ class SimulatorServer:
         finally:
             self.wall_time_s = time.perf_counter() - wall0
         return self.record
+
+    def _fall(self, lost: AutopilotLinkError, x: np.ndarray, k: int) -> AutopilotLinkError:
+        """The autopilot is gone: the motors stop as a real vehicle's would (every command
+        channel 0) and the vehicle is simulated, paced as before, until it rests on the ground
+        (or for FALL_LIMIT_S); the error says how it ended."""
+        vehicle, dt, speed = self.vehicle, self.dt, self.speed_factor
+        if k == 0 or vehicle.landed:  # never flew, or resting on the ground: nothing falls
+            return AutopilotLinkError(
+                f"{lost}; motors cut (the vehicle was on the ground)", lost.reason, lost.sim_time_s
+            )
+        u = np.zeros(vehicle.n_command)
+        start_k, z0 = k, float(x[2])
+        wall0 = time.perf_counter()
+        max_down = 0.0
+        while not vehicle.landed and (k - start_k) * dt < FALL_LIMIT_S:
+            if speed is not None:
+                lag = wall0 + (k - start_k) * dt / speed - time.perf_counter()
+                if lag > 0.0:
+                    time.sleep(lag)
+            x = vehicle.step(x, u, dt)
+            k += 1
+            max_down = max(max_down, float(x[5]))
+            if self.history:
+                self._times.append(k * self.dt_usec)
+                self._states.append(x)
+                self._commands.append(u)
+                self._armed.append(False)
+        self.steps = k
+        self.last_state = x
+        t = (k - start_k) * dt
+        if vehicle.landed:
+            how = (
+                f"motors cut: the vehicle fell {float(x[2]) - z0:.1f} m in {t:.1f} s and hit "
+                f"the ground at {max_down:.1f} m/s"
+            )
+        else:
+            how = f"motors cut: still airborne after {t:.0f} s, {-float(x[2]):.0f} m above home"
+        return AutopilotLinkError(f"{lost}; {how}", lost.reason, lost.sim_time_s)
 
     def _send(self, link: Link, msgs: list, t_usec: int) -> None:
         try:
@@ -452,14 +502,25 @@ class SimulatorServer:
             ) from exc
 
     def _wait_actuators(self, link: Link, t_usec: int) -> tuple[np.ndarray, bool]:
-        deadline = time.monotonic() + self.timeout_s
+        start = time.monotonic()
+        deadline = start + self.timeout_s
+        notice_at = start + STALL_NOTICE_S if self.timeout_s > STALL_NOTICE_S else math.inf
         vehicle = self.vehicle
         while True:
-            remaining = deadline - time.monotonic()
+            now = time.monotonic()
+            remaining = deadline - now
             if remaining <= 0.0:
                 raise AutopilotLinkError(self._timeout_message(t_usec), "timeout", t_usec * 1e-6)
+            if now >= notice_at:
+                notice_at = math.inf
+                print(
+                    f"uautopilot sim: {self.peer_name} silent for {now - start:.1f} s (at sim "
+                    f"time {t_usec * 1e-6:.3f} s); waiting up to {self.timeout_s:g} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
             try:
-                received = link.recv(remaining)
+                received = link.recv(min(remaining, max(notice_at - now, 0.0)))
             except LinkClosed as exc:
                 raise AutopilotLinkError(
                     f"{self.peer_name} closed the connection (at sim time "
@@ -539,7 +600,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--timeout",
         type=float,
         default=DEFAULT_TIMEOUT_S,
-        help="seconds without actuator controls before giving up (2)",
+        help="seconds without actuator controls before the autopilot counts as gone and the "
+        "motors are cut (10; named on stderr after 2)",
     )
     p.add_argument(
         "--duration", type=float, default=None, help="sim-time limit in s (default: none)"

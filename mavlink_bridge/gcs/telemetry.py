@@ -134,6 +134,10 @@ class VehicleSnapshot:
     armable: bool = True
     battery_voltage_v: float = BatteryModel().voltage_v
     battery_remaining_pct: int = 100
+    #: pack current (A; -1 unknown), charge used (mAh; -1 unknown), MAV_BATTERY_CHARGE_STATE
+    battery_current_a: float = -1.0
+    battery_consumed_mah: float = -1.0
+    battery_charge_state: int = mavlink.MAV_BATTERY_CHARGE_STATE_OK
     setpoint: PositionSetpointNed | None = None
     attitude_target: Callable[[], tuple[float, ...]] | None = None
     alpha_deg: float | None = None
@@ -283,6 +287,10 @@ def statustext(severity: int, text: str) -> list:
     ]
 
 
+#: the longest SET_MESSAGE_INTERVAL accepted (60 s): a longer one stops the stream in all but
+#: name (1e38 us did); -1 is the way to stop it
+MAX_INTERVAL_US = 60_000_000
+
 # --- builders ------------------------------------------------------------------------------------
 
 _SENSORS = (
@@ -396,7 +404,7 @@ def sys_status(s: VehicleSnapshot):
         onboard_control_sensors_health=health,
         load=0,
         voltage_battery=_clip_int(s.battery_voltage_v * 1e3, 0, UINT16_MAX - 1),
-        current_battery=-1,
+        current_battery=_centiamps(s.battery_current_a),
         battery_remaining=int(s.battery_remaining_pct),
         drop_rate_comm=0,
         errors_comm=0,
@@ -421,13 +429,18 @@ def battery_status(s: VehicleSnapshot):
         type=mavlink.MAV_BATTERY_TYPE_LIPO,
         temperature=INT16_MAX,  # unknown
         voltages=[_clip_int(s.battery_voltage_v * 1e3, 0, UINT16_MAX - 1)] + [UINT16_MAX] * 9,
-        current_battery=-1,
-        current_consumed=-1,
+        current_battery=_centiamps(s.battery_current_a),
+        current_consumed=-1 if s.battery_consumed_mah < 0 else round(s.battery_consumed_mah),
         energy_consumed=-1,
         battery_remaining=int(s.battery_remaining_pct),
         time_remaining=0,
-        charge_state=mavlink.MAV_BATTERY_CHARGE_STATE_OK,
+        charge_state=int(s.battery_charge_state),
     )
+
+
+def _centiamps(current_a: float) -> int:
+    """MAVLink's current_battery (cA; -1 unknown)."""
+    return -1 if current_a < 0 else _clip_int(current_a * 100.0, 0, INT16_MAX)
 
 
 def vfr_hud(s: VehicleSnapshot):
@@ -642,6 +655,8 @@ class Telemetry:
         self._streams = {m: _Stream(i) for m, i in self._default_interval.items()}
         self._snapshot: VehicleSnapshot | None = None
         self._last_sim: float | None = None
+        #: MAV_STATE to report instead of the snapshot's (None: the snapshot's)
+        self.system_status: int | None = None
         self._last_heartbeat_wall: float | None = None
         self._heartbeat_key: tuple | None = None
         self._heartbeat_args: tuple | None = None
@@ -676,6 +691,8 @@ class Telemetry:
             args = (modes.GROUND_IDLE_MODE, False, modes.mav_state(False, ready=False))
         else:
             args = (s.mode, s.armed, modes.mav_state(s.armed, s.failsafe))
+        if self.system_status is not None:  # the runtime's word: simulator stalled or lost
+            args = (*args[:2], self.system_status)
         args = (self.vehicle_type, *args)
         if args != self._heartbeat_args:
             self._heartbeat_msg = modes.heartbeat(*args)
@@ -779,8 +796,20 @@ class Telemetry:
             stream.interval_s = None
         elif interval_us == 0:
             stream.interval_s = self._default_interval[message_id]
-        elif interval_us > 0:
+        elif 0 < interval_us <= MAX_INTERVAL_US:
+            if message_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and interval_us > 1e6:
+                return (
+                    mavlink.MAV_RESULT_DENIED,
+                    f"set interval: HEARTBEAT every {interval_us:g} us; at most 1,000,000 "
+                    "(ground stations drop a vehicle after ~3 s without one)",
+                )
             stream.interval_s = float(interval_us) * 1e-6
+        elif interval_us > MAX_INTERVAL_US:
+            return (
+                mavlink.MAV_RESULT_DENIED,
+                f"set interval: param2 = {interval_us:g} us is over {MAX_INTERVAL_US:,} "
+                "(60 s); give -1 to stop the stream",
+            )
         else:
             return (
                 mavlink.MAV_RESULT_DENIED,

@@ -14,6 +14,7 @@ actuator) message on. Every process is ended at the end of each test.
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import signal
@@ -168,7 +169,74 @@ def test_killing_the_autopilot_is_reported_by_the_simulator_by_name_within_2_s(t
         assert said < REPORT_LIMIT_S, (said, err)
         assert procs.procs["sim"].returncode == 1
         assert re.search(r"autopilot at 127\.0\.0\.1:\d+ closed the connection", err), err
+        # as a real vehicle: the motors stop and it falls from its 5 m to the ground
+        fell = re.search(r"motors cut: the vehicle fell ([0-9.]+) m in ([0-9.]+) s and hit", err)
+        assert fell, err
+        assert 3.0 < float(fell.group(1)) < 7.0 and 0.5 < float(fell.group(2)) < 2.0, err
         assert "Traceback" not in err
+    finally:
+        procs.stop_all()
+        gs.close()
+
+
+@pytest.mark.slow
+def test_the_autopilot_tells_the_ground_station_before_it_exits(tmp_path):
+    procs, gs, _, _ = _flying(tmp_path)
+    try:
+        os.kill(procs.procs["sim"].pid, signal.SIGKILL)
+        texts, states = [], []
+        deadline = time.monotonic() + EXIT_LIMIT_S
+        while procs.procs["autopilot"].poll() is None and time.monotonic() < deadline:
+            for rx in gs.link.recv(0.05):
+                if rx.msg.get_type() == "STATUSTEXT":
+                    texts.append((rx.msg.severity, rx.msg.text))
+                elif rx.msg.get_type() == "HEARTBEAT":
+                    states.append(rx.msg.system_status)
+        for rx in gs.link.recv(0.2):  # what it sent just before exiting
+            if rx.msg.get_type() == "STATUSTEXT":
+                texts.append((rx.msg.severity, rx.msg.text))
+            elif rx.msg.get_type() == "HEARTBEAT":
+                states.append(rx.msg.system_status)
+        critical = [t for sev, t in texts if sev == mavlink.MAV_SEVERITY_CRITICAL]
+        assert any(t.startswith("autopilot stopping: simulator at 127.0.0.1:") for t in critical), (
+            texts
+        )
+        assert states and states[-1] == mavlink.MAV_STATE_EMERGENCY, states
+    finally:
+        procs.stop_all()
+        gs.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stalled", ["sim", "autopilot"])
+def test_a_3_s_pause_of_either_process_is_survived(tmp_path, stalled):
+    procs, gs, _, _ = _flying(tmp_path)  # the default timeouts
+    try:
+        stopped_at = time.monotonic()
+        os.kill(procs.procs[stalled].pid, signal.SIGSTOP)
+        heartbeats = []
+        while time.monotonic() - stopped_at < 3.0:
+            gs.watch_mission(len(MISSION.items), 0.05)
+            if not heartbeats or gs.progress.last_heartbeat_wall != heartbeats[-1]:
+                heartbeats.append(gs.progress.last_heartbeat_wall)
+        os.kill(procs.procs[stalled].pid, signal.SIGCONT)
+        texts = list(gs.progress.statustext)
+        before = gs.progress.time_boot_ms
+        deadline = time.monotonic() + 5.0
+        while gs.progress.time_boot_ms < before + 1000:  # the vehicle's clock runs again
+            assert time.monotonic() < deadline, "the flight did not resume"
+            gs.watch_mission(len(MISSION.items), 0.1)
+            texts += [t for t in gs.progress.statustext if t not in texts]
+        procs.check_running()
+        other = "autopilot" if stalled == "sim" else "sim"
+        if stalled == "sim":  # the autopilot served the ground station throughout
+            assert any(t.startswith("simulator silent 2.") for t in texts), texts
+            assert any(t.startswith("simulator back after 3.") for t in texts), texts
+            gaps = [b - a for a, b in itertools.pairwise(heartbeats)]
+            assert len(heartbeats) >= 3 and max(gaps) < 1.5, heartbeats
+        else:  # the simulator named the silent autopilot and kept waiting
+            assert "silent for 2." in procs.stderr(other), procs.stderr(other)
+        assert "Traceback" not in procs.output(other)
     finally:
         procs.stop_all()
         gs.close()

@@ -96,8 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--timeout",
         type=float,
-        default=2.0,
-        help="seconds without a simulator state before giving up (2)",
+        default=RuntimeConfig.sim_timeout_s,
+        help="seconds without a simulator state before giving up (10; a stall is told to the "
+        "ground stations after 2 and waited out until then)",
     )
     p.add_argument("--tlog", default=None, metavar="FILE.tlog", help="MAVLink telemetry log")
     p.add_argument(
