@@ -237,6 +237,8 @@ class Commander:
         self._epoch = 0  # bumped on every change of mode / armed / failsafe
         self._answered: dict[tuple, _Answered] = {}
         self.ignored_not_for_us = 0
+        #: highest takeoff target above home, m (GF_MAX_VER_DIST; 0: no limit)
+        self.max_altitude_m = 120.0
 
     # --- state ------------------------------------------------------------------------------
 
@@ -512,6 +514,12 @@ class Commander:
                 raise _Refused(
                     mavlink.MAV_RESULT_DENIED,
                     f"takeoff: altitude {alt} m is below home",
+                )
+            ceiling = self.max_altitude_m
+            if ceiling > 0 and alt > ceiling:
+                raise _Refused(
+                    mavlink.MAV_RESULT_DENIED,
+                    f"takeoff: altitude {alt:g} m is above GF_MAX_VER_DIST {ceiling:g} m",
                 )
             alt_m = float(alt)
         self._need_armed("takeoff")

@@ -13,8 +13,10 @@ Each item is validated as it arrives (``uautopilot.mission.model``); an invalid 
 with a MISSION_ACK carrying that item's MAV_MISSION_RESULT (UNSUPPORTED_FRAME, UNSUPPORTED,
 INVALID_PARAMn, ...) and a STATUSTEXT saying why. An item with a later seq than expected is
 answered by re-requesting the expected one; an earlier seq (a retransmission) is ignored.
-A second MISSION_COUNT restarts the upload. A retransmitted last item after the final ACK gets
-the same ACK again (the ACK was lost). MISSION_COUNT 0 is a clear.
+A second MISSION_COUNT from the uploader restarts the upload; one from another station while
+an upload is in progress gets MISSION_ACK DENIED and a STATUSTEXT naming the uploader, and the
+first upload goes on (when it times out, anyone may start one). A retransmitted last item
+after the final ACK gets the same ACK again (the ACK was lost). MISSION_COUNT 0 is a clear.
 
 Double buffer: the uploaded mission replaces the active one only when the last item has been
 validated and the MISSION_ACK ACCEPTED is sent. An upload that times out, is cancelled by the
@@ -528,6 +530,17 @@ class MissionProtocol:
                 self._ack(sender, MavMissionResult.UNSUPPORTED, mission_type),
                 *self._warn(f"mission type {mission_type} is not supported (no fence or rally)"),
             ]
+        busy = self._upload
+        if busy is not None and busy.sender != sender:
+            # another station is mid-upload: refuse the newcomer, say why, leave the first
+            # transfer alone (PX4 answers a second partner the same way)
+            return [
+                self._ack(sender, MavMissionResult.DENIED),
+                *self._warn(
+                    f"mission upload refused: system {busy.sender[0]} is uploading "
+                    f"({busy.expected}/{busy.count} items); try again when it is done"
+                ),
+            ]
         # a MISSION_COUNT repeated before any item came (our request was lost) is no restart
         restarted = self._upload is not None and self._upload.expected > 0
         self._upload = None
@@ -645,10 +658,15 @@ class MissionProtocol:
     def _on_clear(self, msg, sender) -> list:
         mission_type = msg.mission_type
         if mission_type in (MISSION_TYPE, mavlink.MAV_MISSION_TYPE_ALL):
+            out = []
+            busy = self._upload
+            if busy is not None and busy.sender != sender:  # the uploader is told, not ignored
+                out.append(self._ack(busy.sender, MavMissionResult.OPERATION_CANCELLED))
+                out += self._warn(f"mission upload of system {busy.sender[0]} cancelled: cleared")
             self._upload = None
             self._final_ack = None
             self._clear()
-            return [self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
+            return [*out, self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
         if mission_type in _EMPTY_TYPES:
             return [self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
         return [self._ack(sender, MavMissionResult.UNSUPPORTED, mission_type)]

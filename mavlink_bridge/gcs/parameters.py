@@ -47,11 +47,18 @@ from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.authority import AuthorityConfig
 from mavlink_bridge.gcs.mission_protocol import addressed_to, sender_of, statustext
 from uautopilot.errors import DesignError, InvalidInputError
+from uautopilot.vehicles.quadrotor.battery import (
+    THESIS_BATTERY,
+    BatteryLevels,
+    LowBatteryAction,
+)
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
 from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
 from uautopilot.vehicles.quadrotor.stack import to_cascade_gains, to_navigator_params
 
 PARAM_ID_LEN = 16
+#: the smallest normal float32; non-zero values below it in magnitude are refused
+FLOAT32_TINY = 1.1754943508222875e-38
 _NAME_RE = re.compile(r"[A-Z][A-Z0-9_]{0,15}")
 
 
@@ -140,6 +147,12 @@ class ParamSpec:
         if self.type == ParamType.REAL32:
             if not math.isfinite(value):
                 return f"{self.name}: {value} is not a finite number"
+            if value != 0.0 and abs(value) < FLOAT32_TINY:
+                return (
+                    f"{self.name}: {value:g} is a denormal float32 (below {FLOAT32_TINY:.4g} "
+                    "in magnitude: a time or gain that small is a mistake); give 0 or a normal "
+                    "number"
+                )
             # compare as float32: a client that sends float32(max) is at the maximum
             low, high = float32(self.min), float32(self.max)
         else:
@@ -185,6 +198,7 @@ def default_specs(
     n = NavigatorParams() if navigator is None else navigator
     g = CascadeGains() if gains is None else gains
     a = AuthorityConfig() if authority is None else authority
+    b, lv = THESIS_BATTERY, BatteryLevels()
     r, f = ParamType.REAL32, ParamType.INT32
     deg = math.degrees
     return (
@@ -239,6 +253,18 @@ def default_specs(
               "Ground-station link loss timeout (after heartbeats were seen)"),
         _spec("NAV_DLL_ACT", f, DataLinkLossAction.RETURN, 0, 3, "",
               "Link-loss action: 0 disabled, 1 hold, 2 return, 3 land (PX4 numbering)"),
+        # battery (read by the runtime: uautopilot.vehicles.quadrotor.battery; PX4's names)
+        _spec("BAT1_CAPACITY", r, 1000.0 * b.capacity_ah, 100.0, 100000.0, "mAh",
+              "Battery capacity"),
+        _spec("BAT_LOW_THR", r, lv.low, 0.12, 0.5, "", "Low battery: warning (fraction left)"),
+        _spec("BAT_CRIT_THR", r, lv.critical, 0.05, 0.25, "", "Critical battery: action"),
+        _spec("BAT_EMERGEN_THR", r, lv.emergency, 0.03, 0.2, "", "Emergency battery: land"),
+        _spec("COM_LOW_BAT_ACT", f, int(lv.action), 0, 3, "",
+              "Low-battery action: 0 warn, 2 land at critical, 3 return at critical and land "
+              "at emergency (PX4 numbering; PX4's default is 0)"),
+        # envelope (read by the commander)
+        _spec("GF_MAX_VER_DIST", r, 120.0, 0.0, 10000.0, "m",
+              "Highest takeoff target above home; 0: no limit (PX4's default; 120 here)"),
         # who may command (read by the endpoint: authority.py, signing.py)
         _spec("MAV_GCS_SYSID", f, a.gcs_sysids[0], 1, 255, "",
               "Lowest ground-station system id obeyed (MAVSDK 245)"),
@@ -267,6 +293,8 @@ def consistent(values: ParamValues) -> None:
     if why is not None:
         raise InvalidInputError(why)
     names = values.names
+    if "BAT_LOW_THR" in names:
+        battery_levels(values)  # the thresholds in order
     if "MAV_GCS_SYSID" in names and "MAV_GCS_SYSID_HI" in names:
         lo, hi = values["MAV_GCS_SYSID"], values["MAV_GCS_SYSID_HI"]
         if lo > hi:
@@ -274,6 +302,21 @@ def consistent(values: ParamValues) -> None:
                 f"MAV_GCS_SYSID {lo} > MAV_GCS_SYSID_HI {hi}: the obeyed ground-station ids "
                 "are the range [MAV_GCS_SYSID, MAV_GCS_SYSID_HI]"
             )
+
+
+def battery_levels(values: ParamValues) -> BatteryLevels:
+    """The low-battery levels and action of the table (InvalidInputError if out of order)."""
+    action = int(values["COM_LOW_BAT_ACT"])
+    if action not in {int(a) for a in LowBatteryAction}:
+        raise InvalidInputError(
+            f"COM_LOW_BAT_ACT {action}: give 0 (warn), 2 (land) or 3 (return, then land)"
+        )
+    return BatteryLevels(
+        low=float(values["BAT_LOW_THR"]),
+        critical=float(values["BAT_CRIT_THR"]),
+        emergency=float(values["BAT_EMERGEN_THR"]),
+        action=LowBatteryAction(int(values["COM_LOW_BAT_ACT"])),
+    )
 
 
 def _param_id(raw) -> str:

@@ -1,4 +1,4 @@
-"""Where the links bind and whom they hear (docs/mavlink.md §12): loopback unless the URL
+"""Where the links bind and whom they hear (docs/mavlink.md §13): loopback unless the URL
 names another address; udpout hears only its target; udpin its first (or a given) peer."""
 
 from __future__ import annotations
@@ -143,3 +143,25 @@ def test_trusted_is_a_flag_of_the_url():
         assert t.trusted
     with Link.open("udpin:127.0.0.1:0", system_id=1, component_id=1) as u:
         assert not u.trusted
+
+
+def test_the_autopilot_and_the_simulator_bind_loopback_by_default():
+    from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
+    from sim.server import SimulatorServer
+
+    server = SimulatorServer(port=0)
+    try:
+        host, port = server.open()
+        assert host == LOCAL
+        runtime = AutopilotRuntime(RuntimeConfig(sim_url=f"tcp:{LOCAL}:{port}"))
+        try:
+            assert [link.url.kind for link in runtime.endpoint.links] == ["udpout", "udpout"]
+            assert [link.local_address[0] for link in runtime.endpoint.links] == [LOCAL, LOCAL]
+            assert [link.peers for link in runtime.endpoint.links] == [
+                [(LOCAL, 14550)],
+                [(LOCAL, 14540)],
+            ]
+        finally:
+            runtime.close()
+    finally:
+        server.close()

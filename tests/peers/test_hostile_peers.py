@@ -1,7 +1,7 @@
 """A hostile peer on 127.0.0.1 against a running autopilot (simulator process, runtime in a
 thread): it tries to arm, force-disarm, change the mode, clear and upload a mission, set a
 parameter and hold off the link-loss failsafe with its heartbeats. Nothing it sends may have
-an effect, and the legitimate ground station keeps full control (docs/mavlink.md §12-§13).
+an effect, and the legitimate ground station keeps full control (docs/mavlink.md §13-§14).
 
 Two set-ups:
 - the default one (the vehicle's udpout link to the ground station): (a) a stranger on

@@ -153,7 +153,7 @@ class InProcessAutopilot:
         *,
         loss: float = 0.0,
         loss_seed: int = 0,
-        speed_factor: float = 1.0,
+        speed_factor: float | None = 1.0,
         gcs_url: str | None = None,
         authority=None,
     ):

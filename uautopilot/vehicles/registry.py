@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from uautopilot.errors import InvalidInputError
 from uautopilot.vehicles.f16 import state as f16_state
+from uautopilot.vehicles.quadrotor.battery import THESIS_BATTERY, BatteryParams
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 
 if TYPE_CHECKING:  # the stacks load the controllers' design tools: imported when one is made
@@ -57,6 +58,9 @@ class VehicleSpec:
     command_max: tuple[float, ...]
     make_stack: Callable[..., FlightStack]
     needs_design_model: bool = False
+    #: the battery the runtime simulates with the autopilot (None: the vehicle reports its
+    #: own energy, as the F-16 its fuel)
+    battery: BatteryParams | None = None
 
 
 def _quadrotor_stack(
@@ -108,6 +112,7 @@ QUADROTOR = VehicleSpec(
     command_min=(THESIS_QUADROTOR.u_min_v2,) * 4,
     command_max=(THESIS_QUADROTOR.u_max_v2,) * 4,
     make_stack=_quadrotor_stack,
+    battery=THESIS_BATTERY,
 )
 
 F16 = VehicleSpec(

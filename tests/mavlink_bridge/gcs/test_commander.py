@@ -233,6 +233,20 @@ def test_takeoff_refusals(rig):
     assert cmd.mode is FlightMode.HOLD
 
 
+@pytest.mark.parametrize("alt", [120.5, 1e4, 1e7, 1e20, 1e38, 3.4e38])
+def test_takeoff_above_the_ceiling_is_refused_naming_it(rig, alt):
+    vehicle, _, _, cmd = rig
+    arm(cmd)
+    out = cmd.handle(long(TAKEOFF, params(*(NAN,) * 6, alt)), PEER, 1.0)
+    only_ack(out, TAKEOFF, DENIED)
+    assert "above GF_MAX_VER_DIST 120 m" in texts(out)
+    out = cmd.handle(cint(TAKEOFF, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, z=alt), PEER, 1.1)
+    only_ack(out, TAKEOFF, DENIED)
+    assert vehicle.named("request_takeoff") == []
+    cmd.max_altitude_m = 0.0  # no limit, as PX4's default
+    only_ack(cmd.handle(long(TAKEOFF, params(*(NAN,) * 6, 150.0)), PEER, 1.2), TAKEOFF, ACCEPTED)
+
+
 def test_takeoff_command_int_relative_frame_only(rig):
     vehicle, _, _, cmd = rig
     arm(cmd)

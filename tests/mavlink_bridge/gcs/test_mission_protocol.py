@@ -425,6 +425,37 @@ def test_second_mission_count_restarts_the_upload():
     assert [it.command for it in proto.active_mission.items] == [22, 16, 20]
 
 
+def test_a_second_station_cannot_take_over_an_upload_in_progress():
+    proto = MissionProtocol(home=HOME)
+    first = px4_mission(5)
+    send(proto, mavlink.MAVLink_mission_count_message(1, 1, 5, 0))
+    send(proto, first[0])
+    out = send(proto, mavlink.MAVLink_mission_count_message(1, 1, 3, 0), src=MAVPROXY)
+    (ack,) = [m for m in out if m.get_type() == "MISSION_ACK"]
+    assert ack.type == MavMissionResult.DENIED and ack.target_system == MAVPROXY[0]
+    assert "system 245 is uploading (1/5 items)" in texts(out)
+    assert not [m for m in out if m.get_type() == "MISSION_REQUEST_INT"]
+    rest = []
+    for item in first[1:]:  # the first station goes on undisturbed
+        rest += send(proto, item)
+    assert final_ack(rest).type == MavMissionResult.ACCEPTED
+    assert len(proto.active_mission.items) == 5
+
+
+def test_a_clear_during_anothers_upload_tells_the_uploader():
+    proto = MissionProtocol(home=HOME)
+    first = px4_mission(5)
+    send(proto, mavlink.MAVLink_mission_count_message(1, 1, 5, 0))
+    send(proto, first[0])
+    out = send(proto, mavlink.MAVLink_mission_clear_all_message(1, 1, 0), src=MAVPROXY)
+    acks = {(m.target_system, m.type) for m in out if m.get_type() == "MISSION_ACK"}
+    assert acks == {
+        (MAVSDK[0], MavMissionResult.OPERATION_CANCELLED),
+        (MAVPROXY[0], MavMissionResult.ACCEPTED),
+    }
+    assert not proto.upload_in_progress
+
+
 def test_repeated_mission_count_before_any_item_just_asks_again():
     proto = MissionProtocol(home=HOME)
     count = mavlink.MAVLink_mission_count_message(1, 1, 5, 0)

@@ -256,3 +256,13 @@ def test_specs_are_validated():
     spec = ParamSpec("X", ParamType.REAL32, 1.0, 0.0, 2.0, "m", "")
     with pytest.raises(InvalidInputError, match="unique"):
         ParameterTable((spec, spec), check=lambda values: None)
+
+
+@pytest.mark.parametrize("name", ["UAP_Q_ATT_RATE", "UAP_INT_LIM", "COM_OF_LOSS_T"])
+def test_denormal_values_are_refused(name):
+    table = ParameterTable()
+    before = table.value(name)
+    out = send(table, param_set(name, 1.4e-45, REAL32))
+    assert "denormal" in text_of(out)
+    assert table.value(name) == before
+    table.set(name, 0.0)  # zero itself is a normal choice

@@ -96,6 +96,11 @@ def test_set_message_interval_refusals():
     assert result == mavlink.MAV_RESULT_DENIED and "not streamed" in reason
     assert telemetry.set_message_interval(HB, -1)[0] == mavlink.MAV_RESULT_DENIED
     assert telemetry.set_message_interval(ATT, -5)[0] == mavlink.MAV_RESULT_DENIED
+    for huge in (60_000_001, 1e38):  # a stream stopped in all but name
+        result, reason = telemetry.set_message_interval(ATT, huge)
+        assert result == mavlink.MAV_RESULT_DENIED and "give -1 to stop" in reason
+    assert telemetry.set_message_interval(ATT, 60_000_000)[0] == mavlink.MAV_RESULT_ACCEPTED
+    assert telemetry.set_message_interval(HB, 2_000_000)[0] == mavlink.MAV_RESULT_DENIED
     assert telemetry.interval_us(9999) == 0  # MESSAGE_INTERVAL: not available
 
 
