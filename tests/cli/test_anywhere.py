@@ -200,8 +200,9 @@ def test_sitl_quadrotor_from_every_quadrant_matches_fly(name, tmp_path):
     assert len(sim_states) == n
     np.testing.assert_allclose(sim_states[:, :3], flight.states[k0:, :3], rtol=0, atol=1e-6)
     assert sitl.cross_track_rms_m == pytest.approx(local.cross_track_rms_m, abs=1e-9)
-    # once in ~10 runs under load the SITL flight time was 60 ms longer (the same trajectory)
-    assert sitl.flight_time_s == pytest.approx(local.flight_time_s, abs=0.1)
+    # it ends at the disarm, not when the ground station stopped the processes (on a loaded
+    # machine the lockstep ran on for 15 steps and the flight time came out 60 ms longer)
+    assert sitl.flight_time_s == pytest.approx(local.flight_time_s, abs=1e-9)
 
 
 @pytest.mark.slow

@@ -477,6 +477,12 @@ def _summary(sim: dict, ap: dict, n_items: int, completed: bool) -> FlightSummar
     n = len(rows)
     flying = ap["armed"][:n] & ap["u"][:n].any(axis=1)
     start = int(np.argmax(flying)) if flying.any() else 0
+    if completed and flying.any():  # it ended at the disarm after landing, as fly_mission
+        # does: the rows after it are the lockstep running on until the processes stopped
+        disarmed = np.flatnonzero(~ap["armed"][start:n])
+        if disarmed.size:
+            n = start + int(disarmed[0]) + 1
+            rows = rows[:n]
     dt = dt_us * 1e-6
     return summarise(
         states=sim["states"][rows + 1],
