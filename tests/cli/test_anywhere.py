@@ -250,3 +250,17 @@ def test_fly_over_a_pole(vehicle, home, first, tmp_path, capsys):
     if vehicle == "f16":
         assert s["max_waypoint_distance_m"] <= 300.0
         assert s["max_waypoint_altitude_error_m"] <= 50 * 0.3048
+
+
+@pytest.mark.parametrize("lon", [180.0, -180.0])
+def test_fly_quadrotor_from_a_home_on_the_antimeridian_itself(lon, tmp_path, capsys, reference_box):
+    # home's longitude exactly +-180 (both are valid): the box's first leg heads west, into
+    # longitudes just below 180 E
+    home = HomePosition(-16.8, lon, 10.0)
+    path = quadrotor_box(tmp_path / "box.waypoints", home, "west")
+    lons = [it.y for it in load_mission(path).items if it.command == 16]
+    assert all(179.9 < v < 180.0 for v in lons[:2])
+    s = _fly_json(capsys, ["fly", path, "--json"])
+    assert s["completed"] and s["items_reached"] == 6
+    assert s["flight_time_s"] == pytest.approx(reference_box.flight_time_s, abs=0.5)
+    assert s["cross_track_rms_m"] < 0.05
