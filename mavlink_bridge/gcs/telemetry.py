@@ -53,6 +53,7 @@ from uautopilot.geodesy import local_to_geodetic
 from uautopilot.mission.model import HomePosition
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.events import LandedState, MissionState
+from uautopilot.vehicles.quadrotor.battery import THESIS_BATTERY
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
@@ -61,30 +62,6 @@ INT16_MAX = 0x7FFF
 
 
 # --- the snapshot the runtime fills each step ---------------------------------------------------
-
-
-@dataclass(frozen=True)
-class BatteryModel:
-    """A simple battery: a fixed voltage and a charge that drains linearly with flight time.
-
-    voltage_v: pack voltage, V (12.6 V: a full 3S LiPo; fixed, no sag model).
-    endurance_s: flight time from full to empty, s.
-    """
-
-    voltage_v: float = 12.6
-    endurance_s: float = 1200.0
-
-    def __post_init__(self) -> None:
-        for name in ("voltage_v", "endurance_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise InvalidInputError(f"BatteryModel.{name} = {value!r}; give a number > 0")
-
-    def remaining_pct(self, flight_time_s: float) -> int:
-        """Remaining charge, 0..100 %, after ``flight_time_s`` seconds armed."""
-        if not math.isfinite(flight_time_s) or flight_time_s < 0:
-            raise InvalidInputError(f"flight_time_s = {flight_time_s}; give a time >= 0 s")
-        return round(100.0 * max(0.0, 1.0 - flight_time_s / self.endurance_s))
 
 
 def _finite_float64(value, n: int) -> bool:
@@ -111,7 +88,8 @@ class VehicleSnapshot:
         mission_state: MissionState.
     failsafe: a failsafe is active (``Commander.failsafe``): MAV_STATE_CRITICAL.
     armable: the pre-arm checks pass now (SYS_STATUS PREARM_CHECK health bit).
-    battery_voltage_v, battery_remaining_pct: see ``BatteryModel``; remaining -1 = unknown.
+    battery_voltage_v, battery_remaining_pct: the pack's (the runtime's simulated battery:
+        ``uautopilot.vehicles.quadrotor.battery``); remaining -1 = unknown.
     setpoint: the position setpoint being flown (POSITION_TARGET_LOCAL_NED), or None.
     attitude_target: a callable giving the controller's desired (roll, pitch, yaw, p, q, r) in
         rad and rad/s (ATTITUDE_TARGET), or None; called only when the message is due.
@@ -132,7 +110,7 @@ class VehicleSnapshot:
     mission_state: MissionState = MissionState.NO_MISSION
     failsafe: bool = False
     armable: bool = True
-    battery_voltage_v: float = BatteryModel().voltage_v
+    battery_voltage_v: float = THESIS_BATTERY.ocv_v(1.0)
     battery_remaining_pct: int = 100
     #: pack current (A; -1 unknown), charge used (mAh; -1 unknown), MAV_BATTERY_CHARGE_STATE
     battery_current_a: float = -1.0

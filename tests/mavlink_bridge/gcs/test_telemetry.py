@@ -12,7 +12,6 @@ from mavlink_bridge.framing import decode_frame, mavlink
 from mavlink_bridge.gcs import telemetry as tm
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.telemetry import (
-    BatteryModel,
     LandedState,
     MissionState,
     Telemetry,
@@ -342,15 +341,6 @@ def test_vfr_hud_and_battery():
     b = on_wire(tm.battery_status(s))
     assert b.voltages[0] == 12_000 and all(v == 65535 for v in b.voltages[1:])
     assert b.battery_remaining == 42
-
-
-def test_battery_model():
-    battery = BatteryModel(voltage_v=12.6, endurance_s=1000.0)
-    assert battery.remaining_pct(0.0) == 100
-    assert battery.remaining_pct(250.0) == 75
-    assert battery.remaining_pct(5000.0) == 0
-    with pytest.raises(InvalidInputError):
-        BatteryModel(endurance_s=0.0)
 
 
 def test_mission_current_without_mission():
