@@ -113,6 +113,36 @@ def _nominal_duration(mission: Mission, nav: NavigatorParams) -> float:
     return nominal_duration_s(mission, nav.cruise_speed_m_s) + 60.0
 
 
+#: steps the in-process record holds before it first grows (~16 s of flight at 250 Hz)
+_FIRST_CAPACITY = 4096
+
+
+class _Record:
+    """The per-step arrays of an in-process flight, doubled when full."""
+
+    _FIELDS = (
+        ("states", (12,), float),
+        ("commands", (4,), float),
+        ("setpoints", (3,), float),
+        ("saturated", (), bool),
+        ("cruising", (), bool),
+        ("item_index", (), int),
+    )
+
+    def __init__(self, capacity: int):
+        self.capacity = max(int(capacity), 1)
+        for name, shape, dtype in self._FIELDS:
+            setattr(self, name, np.zeros((self.capacity, *shape), dtype=dtype))
+
+    def grow(self) -> None:
+        new = 2 * self.capacity
+        for name, shape, dtype in self._FIELDS:
+            bigger = np.zeros((new, *shape), dtype=dtype)
+            bigger[: self.capacity] = getattr(self, name)
+            setattr(self, name, bigger)
+        self.capacity = new
+
+
 def fly_mission(
     mission: Mission, config: FlightConfig | None = None, controller=None, observer=None
 ) -> FlightResult:
@@ -146,13 +176,10 @@ def fly_mission(
         else 3.0 * _nominal_duration(mission, cfg.navigator)
     )
     n_steps = math.ceil(timeout / dt)
-
-    states = np.zeros((n_steps, 12))
-    commands = np.zeros((n_steps, 4))
-    setpoints = np.zeros((n_steps, 3))
-    saturated = np.zeros(n_steps, dtype=bool)
-    cruising = np.zeros(n_steps, dtype=bool)
-    item_index = np.zeros(n_steps, dtype=int)
+    # the record grows with the flight (doubling), so memory follows the flight's real length,
+    # not its timeout: arrays sized for 3x the nominal duration of a 1,000 km mission (or for
+    # --timeout 1e7) asked numpy for 66.9 GiB before the first step
+    rec = _Record(min(n_steps, _FIRST_CAPACITY))
     events: list[tuple[float, str]] = []
     reached: list[int] = []
 
@@ -185,11 +212,13 @@ def fly_mission(
             observer(t, y, u, g, controller, dt)
         x = plant.step(x, u, dt)
         # --- record --------------------------------------------------------------------------
-        states[k], commands[k] = x, u
-        setpoints[k] = g.setpoint.position_ned if g.setpoint is not None else y[POS]
-        saturated[k] = stack.saturated(u)
-        cruising[k] = g.phase == NavPhase.CRUISE
-        item_index[k] = -1 if g.mission_seq is None else g.mission_seq
+        if k == rec.capacity:
+            rec.grow()
+        rec.states[k], rec.commands[k] = x, u
+        rec.setpoints[k] = g.setpoint.position_ned if g.setpoint is not None else y[POS]
+        rec.saturated[k] = stack.saturated(u)
+        rec.cruising[k] = g.phase == NavPhase.CRUISE
+        rec.item_index[k] = -1 if g.mission_seq is None else g.mission_seq
         for ev in g.events:
             if isinstance(ev, ItemReached):
                 reached.append(ev.seq)
@@ -203,6 +232,8 @@ def fly_mission(
             reason = "mission complete"
             break
     n = k + 1
+    states, commands, setpoints = rec.states, rec.commands, rec.setpoints
+    saturated, cruising, item_index = rec.saturated, rec.cruising, rec.item_index
     summary = summarise(
         states=states[:n],
         commands=commands[:n],

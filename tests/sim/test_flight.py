@@ -108,3 +108,11 @@ def test_cli_refuses_an_invalid_mission_and_flies_nothing(tmp_path):
 def test_cli_names_a_missing_file(tmp_path):
     out = _cli(str(tmp_path / "nope.plan"), cwd=tmp_path)
     assert out.returncode == 2 and "nope.plan" in out.stderr
+
+
+def test_a_huge_timeout_costs_no_memory_up_front_and_changes_nothing(box_20m, box_20m_flight):
+    """The record grows with the flight: --timeout 1e7 asked numpy for 66.9 GiB up front."""
+    result = fly_mission(box_20m, FlightConfig(timeout_s=1e7))
+    assert result.summary == box_20m_flight.summary
+    np.testing.assert_array_equal(result.states, box_20m_flight.states)
+    assert len(result.states) == len(box_20m_flight.states) < 20_000
