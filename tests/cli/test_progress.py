@@ -8,6 +8,7 @@ import fcntl
 import json
 import os
 import pty
+import re
 import select
 import struct
 import subprocess
@@ -62,7 +63,9 @@ def test_fly_on_a_terminal_shows_sim_time_items_and_real_time_factor():
     assert code == 0, out
     assert "fly: " in out and "/8 items" in out  # the bar's label and item count
     assert "sim time" in out and "x real time" in out
-    assert "mission completed" in out  # then the summary
+    # then the bar is wiped and the summary starts on a clean line (the bar drawn inside
+    # tqdm's own delay was never wiped: "...3.1x real timemission completed")
+    assert re.search(r"\r {20,}\rmission completed", out), out[-600:]
 
 
 def test_fly_json_on_a_terminal_prints_only_the_json():
@@ -89,8 +92,8 @@ def test_sitl_on_a_terminal_shows_the_progress():
     assert "mission completed" in out
 
 
-def _long_tlog(path, seconds: int = 600) -> str:
-    """A quadrotor's HEARTBEAT (1 Hz) and ATTITUDE (50 Hz) for ``seconds``: a replay of a few
+def _long_tlog(path, seconds: int = 3000) -> str:
+    """A quadrotor's HEARTBEAT (1 Hz) and ATTITUDE (50 Hz) for ``seconds``: a replay of several
     seconds."""
     from mavlink_bridge.framing import mavlink
     from mavlink_bridge.tlog import TlogWriter
@@ -118,7 +121,7 @@ def test_dashboard_replay_on_a_terminal_shows_the_log_time(tmp_path):
     )
     assert code == 0, out
     assert "replay, log time" in out and "x real time" in out
-    assert "599.98 s of vehicle time" in out  # the whole log was replayed
+    assert "2999.98 s of vehicle time" in out  # the whole log was replayed
 
 
 @pytest.mark.slow

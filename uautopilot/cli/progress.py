@@ -52,35 +52,40 @@ class Progress:
         self.sim_time_s = 0.0
         self.items_reached = 0
         self._wall0 = time.monotonic()
-        self._next_draw = 0.0
+        self._next_draw = self._wall0 + DELAY_S  # the bar is made at the first draw
+        self._show = show
+        self._stream = stream
         self._bar = None
-        if show:
-            from tqdm import tqdm
 
-            self._bar = tqdm(
-                total=items_total,
-                desc=what,
-                unit="item",
-                delay=DELAY_S,
-                file=sys.stderr if stream is None else stream,
-                bar_format="{desc}: {n_fmt}/{total_fmt} items |{bar}|{postfix}"
-                if items_total is not None
-                else "{desc}{postfix}",
-                leave=False,
-                dynamic_ncols=True,
-            )
+    def _make_bar(self):
+        # made when first drawn, not with tqdm's own delay: a bar drawn by refresh() inside
+        # tqdm's delay counts as never shown, and close() then leaves it on the screen
+        from tqdm import tqdm
+
+        return tqdm(
+            total=self.items_total,
+            desc=self.what,
+            unit="item",
+            file=sys.stderr if self._stream is None else self._stream,
+            bar_format="{desc}: {n_fmt}/{total_fmt} items |{bar}|{postfix}"
+            if self.items_total is not None
+            else "{desc}{postfix}",
+            leave=False,  # cleared at the end: the summary follows on a clean line
+            dynamic_ncols=True,
+        )
 
     def update(self, sim_time_s: float, items_reached: int | None = None) -> None:
         self.sim_time_s = sim_time_s
-        changed = items_reached is not None and items_reached != self.items_reached
         if items_reached is not None:
             self.items_reached = items_reached
-        if self._bar is None:
+        if not self._show:
             return
         now = time.monotonic()
-        if not changed and now < self._next_draw:
+        if now < self._next_draw:
             return
         self._next_draw = now + _REDRAW_S
+        if self._bar is None:
+            self._bar = self._make_bar()
         if self.items_total is not None:
             self._bar.n = self.items_reached
         self._bar.set_postfix_str(self._figures(now), refresh=True)
@@ -91,6 +96,7 @@ class Progress:
         return f"{self.clock} time {self.sim_time_s:.1f} s{rate}"
 
     def close(self) -> None:
+        self._show = False
         if self._bar is not None:
             self._bar.close()
             self._bar = None
