@@ -131,3 +131,25 @@ def test_fly_f16_on_a_terminal_shows_the_progress():
     assert code == 0, out
     assert "fly: " in out and "/5 items" in out and "sim time" in out
     assert "mission completed" in out
+
+
+def test_no_bar_for_what_ends_within_the_delay_and_the_interrupt_line(monkeypatch):
+    import io
+
+    from uautopilot.cli import progress
+
+    quick = io.StringIO()
+    p = progress.Progress("fly", 8, show=True, stream=quick)
+    p.update(1.0, 1)
+    p.update(2.0, 2)
+    p.close()
+    assert quick.getvalue() == ""  # ended before DELAY_S (2 s): nothing drawn
+    assert p.interrupted() == "interrupted at sim time 2.0 s, 2 of 8 items reached"
+
+    monkeypatch.setattr(progress, "DELAY_S", 0.0)
+    drawn = io.StringIO()
+    p = progress.Progress("replay", None, show=True, clock="log", stream=drawn)
+    p.update(12.34)
+    p.close()
+    assert "replay, log time 12.3 s" in drawn.getvalue()
+    assert p.interrupted() == "interrupted at log time 12.3 s"
