@@ -264,7 +264,11 @@ def default_specs(
               "at emergency (PX4 numbering; PX4's default is 0)"),
         # envelope (read by the commander)
         _spec("GF_MAX_VER_DIST", r, 120.0, 0.0, 10000.0, "m",
-              "Highest takeoff target above home; 0: no limit (PX4's default; 120 here)"),
+              "Highest takeoff and mission altitude above home; 0: no limit (PX4's default)"),
+        _spec("GF_MAX_HOR_DIST", r, 0.0, 0.0, 100000.0, "m",
+              "Farthest mission item from home; 0: no limit (PX4's default)"),
+        _spec("MIS_DIST_1WP", r, 900.0, 0.0, 100000.0, "m",
+              "Farthest first waypoint from home (PX4's 900 m); 0: no limit"),
         # who may command (read by the endpoint: authority.py, signing.py)
         _spec("MAV_GCS_SYSID", f, a.gcs_sysids[0], 1, 255, "",
               "Lowest ground-station system id obeyed (MAVSDK 245)"),

@@ -24,6 +24,7 @@ from dataclasses import replace
 import numpy as np
 
 from uautopilot.errors import DesignError
+from uautopilot.mission.feasibility import DEFAULT_LIMITS, FeasibilityLimits, check_feasibility
 from uautopilot.mission.model import HomePosition, Mission
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
 from uautopilot.vehicles.quadrotor.guidance import Guidance, GuidanceOutput
@@ -109,7 +110,6 @@ class QuadrotorStack:
     """
 
     n_command = 4
-    validate = None  # missions are checked by uautopilot.mission alone
 
     def __init__(
         self,
@@ -127,6 +127,7 @@ class QuadrotorStack:
             controller if controller is not None else QuadrotorCascade(params, self.gains_base)
         )
         self.guidance = Guidance(home, self._nav_base)
+        self.feasibility = DEFAULT_LIMITS
         self._flying = False
         self._zeros = np.zeros(4)
 
@@ -137,6 +138,11 @@ class QuadrotorStack:
 
     def set_mission(self, mission: Mission | None) -> None:
         self.guidance.set_mission(mission)
+
+    def validate(self, mission: Mission) -> None:
+        """PX4's feasibility checks (``uautopilot.mission.feasibility``) with this stack's
+        limits: MissionError naming every item that cannot be flown from home."""
+        check_feasibility(mission, self.feasibility)
 
     def step(self, x: np.ndarray, dt: float, offboard=None) -> tuple[np.ndarray, GuidanceOutput]:
         """Guidance -> controller -> gate: the motor command (4,) V^2 and the guidance's step."""
@@ -166,6 +172,12 @@ class QuadrotorStack:
         """The navigator's and the cascade's parameters; a cascade that cannot be designed
         with the new gains is kept as it was, with a warning."""
         self.guidance.set_navigator_params(to_navigator_params(values, self._nav_base))
+        if "MIS_DIST_1WP" in getattr(values, "names", values):  # ParamValues or a dict
+            self.feasibility = FeasibilityLimits(
+                max_first_waypoint_m=float(values["MIS_DIST_1WP"]),
+                max_altitude_m=float(values["GF_MAX_VER_DIST"]),
+                max_distance_m=float(values["GF_MAX_HOR_DIST"]),
+            )
         if not isinstance(self.controller, QuadrotorCascade):
             return []
         gains = to_cascade_gains(values, self.gains_base)
