@@ -558,6 +558,18 @@ class _FlightData:
             )
         )
 
+    def on_battery_status(self, msg, now_wall: float) -> None:
+        """The pack's remaining charge (%), voltage (V) and current (A) as named values
+        (plotted beside the F-16's fuel); unknown fields (-1, UINT16_MAX) are left out."""
+        t = self._j.at(None)
+        out = self._j.out
+        if msg.battery_remaining >= 0:
+            out.append(c.NamedValue(t, "battery_pct", float(msg.battery_remaining), False))
+        if msg.voltages[0] != 0xFFFF:
+            out.append(c.NamedValue(t, "battery_v", msg.voltages[0] / 1000.0, False))
+        if msg.current_battery >= 0:
+            out.append(c.NamedValue(t, "battery_a", msg.current_battery / 100.0, False))
+
     def on_named_value_float(self, msg, now_wall: float) -> None:
         t = self._j.at_ms(msg.time_boot_ms)
         name = _text(msg.name).strip()
@@ -651,6 +663,7 @@ class DashboardState:
             "SERVO_OUTPUT_RAW": mo.on_servo_output,
             "VFR_HUD": fl.on_vfr_hud,
             "NAMED_VALUE_FLOAT": fl.on_named_value_float,
+            "BATTERY_STATUS": fl.on_battery_status,
             "MISSION_CURRENT": m.on_current,
             "MISSION_ITEM_REACHED": m.on_reached,
             "STATUSTEXT": tx.on_statustext,

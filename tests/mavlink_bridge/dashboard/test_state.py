@@ -135,3 +135,22 @@ def test_saturated_means_flying_with_a_motor_at_a_limit_not_idling_armed():
     assert st.handle(inside, 0.0) == [ch.Motors(3_000_000, [50.0] * 4, False)]
     st.handle(heartbeat(armed=False), 0.0)
     assert st.handle(msg, 0.0)[0].saturated is False  # disarmed: nothing is saturated
+
+
+def test_the_battery_is_plotted_as_named_values():
+    st = state.DashboardState()
+    st.handle(heartbeat(armed=True), 0.0)
+    st.handle(decoded(mavlink.MAVLink_attitude_message(2000, 0, 0, 0, 0, 0, 0)), 0.0)
+    status = mavlink.MAVLink_battery_status_message(
+        0, 0, 3, 32767, [11_850] + [65535] * 9, 1_420, 1_234, -1, 42, 0, 2
+    )
+    got = [c for c in st.handle(decoded(status), 0.0) if isinstance(c, ch.NamedValue)]
+    assert [(c.name, c.value) for c in got] == [
+        ("battery_pct", 42.0),
+        ("battery_v", 11.85),
+        ("battery_a", 14.2),
+    ]
+    unknown = mavlink.MAVLink_battery_status_message(
+        0, 0, 3, 32767, [65535] * 10, -1, -1, -1, -1, 0, 0
+    )
+    assert [c for c in st.handle(decoded(unknown), 0.0) if isinstance(c, ch.NamedValue)] == []
