@@ -23,6 +23,11 @@ The machine is shared: run it when it is quiet, and compare figures of the same 
 By default the two processes run on one CPU, as ``uautopilot sitl`` runs them
 (``uautopilot.cli.sitl.lockstep_cpu``); ``--spread`` leaves their placement to the OS.
 
+It also measures, in the same run, the transport floor: two processes placed as the SITL
+places them, exchanging exactly one step's bytes (the simulator's state frames, the
+autopilot's actuator frame) over TCP loopback and doing nothing else; with the in-process
+step's compute it bounds what lockstep can reach (1 / (1/floor + 1/in-process)).
+
 Run: .venv/bin/python bench/bench_sitl.py [--runs 3] [--spread]
 """
 
@@ -30,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import re
 import statistics
 import tempfile
@@ -39,7 +45,7 @@ from pathlib import Path
 from mavlink_bridge.gcs_client import VehicleError
 from sim.flight import fly_mission
 from uautopilot.cli.mission_files import load_mission
-from uautopilot.cli.sitl import fly_sitl
+from uautopilot.cli.sitl import fly_sitl, lockstep_cpu
 
 BOX_MISSION = Path(__file__).resolve().parents[1] / "missions" / "box_20m.plan"
 DT = 0.004  # 250 Hz control, the SITL default
@@ -119,6 +125,81 @@ def fly_factor(mission, runs: int) -> tuple[float, dict]:
     return statistics.median(factors), compared(summary)
 
 
+def step_bytes() -> tuple[bytes, bytes]:
+    """One lockstep step's bytes as the SITL sends them: the simulator's state frames of a
+    step without GPS (HIL_SENSOR, HIL_STATE_QUATERNION, ODOMETRY) and the autopilot's
+    HIL_ACTUATOR_CONTROLS."""
+    from mavlink_bridge.framing import mavlink
+    from mavlink_bridge.hil.quadrotor import encode_actuators
+    from sim.server import QuadrotorVehicle
+
+    vehicle = QuadrotorVehicle()
+    x = vehicle.initial_state()
+    x[2] = -5.0
+    sim_mav = mavlink.MAVLink(None, 1, 200)
+    state = b"".join(m.pack(sim_mav) for m in vehicle.state_messages(4000, x, x, DT, False))
+    ap_mav = mavlink.MAVLink(None, 1, 1)
+    actuators = encode_actuators([40.9] * 4, 4000, True).pack(ap_mav)
+    return state, actuators
+
+
+def _recv_exactly(sock, n: int) -> None:
+    got = 0
+    while got < n:
+        chunk = sock.recv(n - got)
+        if not chunk:
+            raise ConnectionError("the other side closed")
+        got += len(chunk)
+
+
+def _floor_peer(port: int, cpu, n_state: int, actuators: bytes, steps: int) -> None:
+    import socket
+
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})
+    sock = socket.create_connection(("127.0.0.1", port))
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    for _ in range(steps):
+        _recv_exactly(sock, n_state)
+        sock.sendall(actuators)
+    sock.close()
+
+
+def transport_floor(steps: int = 20_000, one_cpu: bool = True) -> float:
+    """Round trips/s of two processes placed as the SITL places them, exchanging exactly one
+    step's bytes over TCP loopback with no other work: the most lockstep can do."""
+    import multiprocessing
+    import socket
+
+    state, actuators = step_bytes()
+    cpu = lockstep_cpu() if one_cpu else None
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen(1)
+    port = listener.getsockname()[1]
+    ctx = multiprocessing.get_context("fork")
+    peer = ctx.Process(target=_floor_peer, args=(port, cpu, len(state), actuators, steps))
+    peer.start()
+    if cpu is not None:
+        old = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, {cpu})
+    try:
+        conn, _ = listener.accept()
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            conn.sendall(state)
+            _recv_exactly(conn, len(actuators))
+        wall = time.perf_counter() - t0
+        conn.close()
+    finally:
+        if cpu is not None:
+            os.sched_setaffinity(0, old)
+        listener.close()
+        peer.join(10)
+    return steps / wall
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="SITL flights (>= 3)")
@@ -131,6 +212,14 @@ def main() -> None:
     if args.runs < 3:
         parser.error("--runs must be >= 3 (the median of at least three flights)")
     mission = load_mission(BOX_MISSION)
+    state, actuators = step_bytes()
+    floors = [transport_floor(one_cpu=not args.spread) for _ in range(3)]
+    floor = statistics.median(floors)
+    print(
+        f"  transport floor: {floor:,.0f} round trips/s ({len(state)} bytes one way, "
+        f"{len(actuators)} back; median of {len(floors)})",
+        flush=True,
+    )
     fly_rtf, reference = fly_factor(mission, 3)
     runs = []
     for i in range(args.runs):
@@ -159,6 +248,16 @@ def main() -> None:
     print(
         f"  in-process fly_mission:      {fly_rtf:6.1f}x real time "
         f"({fly_rtf / DT:,.0f} steps/s; SITL / in-process {factor / fly_rtf:.2f})"
+    )
+    inproc = fly_rtf / DT
+    bound = 1.0 / (1.0 / floor + 1.0 / inproc)  # the transport's time plus the work's
+    print(
+        f"  transport floor:             {floor * DT:6.1f}x real time ({floor:7,.0f} steps/s; "
+        f"SITL / floor {rate / floor:.2f})"
+    )
+    print(
+        f"  floor + in-process work:     {bound * DT:6.1f}x real time ({bound:7,.0f} steps/s; "
+        f"SITL / that bound {rate / bound:.2f})"
     )
 
 

@@ -87,3 +87,12 @@ def test_bad_parameters_are_named():
         BatteryParams(capacity_ah=0.0)
     with pytest.raises(InvalidInputError, match="BAT_CRIT_THR"):
         BatteryLevels(low=0.1, critical=0.2)
+
+
+def test_the_plain_float_curve_equals_numpy_interp():
+    from uautopilot.vehicles.quadrotor import battery
+
+    p = BatteryParams(cells=4)
+    for soc in np.linspace(-0.1, 1.1, 241):
+        ref = 4 * float(np.interp(soc, battery._SOC, battery._CELL_OCV_V))
+        assert p.ocv_v(float(soc)) == pytest.approx(ref, abs=1e-12)

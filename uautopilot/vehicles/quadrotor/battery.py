@@ -23,6 +23,7 @@ Levels and actions (PX4's BAT_LOW_THR / BAT_CRIT_THR / BAT_EMERGEN_THR and COM_L
 
 from __future__ import annotations
 
+import bisect
 import enum
 import math
 from dataclasses import dataclass
@@ -34,6 +35,8 @@ from uautopilot.errors import InvalidInputError
 #: open-circuit voltage of one LiPo cell against its state of charge (typical curve)
 _SOC = np.array([0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0])
 _CELL_OCV_V = np.array([3.27, 3.61, 3.69, 3.73, 3.77, 3.79, 3.82, 3.87, 3.93, 4.00, 4.08, 4.20])
+_SOC_LIST = _SOC.tolist()
+_OCV_LIST = _CELL_OCV_V.tolist()
 
 
 @dataclass(frozen=True)
@@ -66,8 +69,16 @@ class BatteryParams:
                 )
 
     def ocv_v(self, soc: float) -> float:
-        """The pack's open-circuit voltage at state of charge ``soc`` (0..1)."""
-        return self.cells * float(np.interp(soc, _SOC, _CELL_OCV_V))
+        """The pack's open-circuit voltage at state of charge ``soc`` (0..1): the curve
+        interpolated linearly (as ``np.interp``, in plain floats: a step costs ~2 us, not 16)."""
+        if soc <= 0.0:
+            return self.cells * _OCV_LIST[0]
+        if soc >= 1.0:
+            return self.cells * _OCV_LIST[-1]
+        i = bisect.bisect_right(_SOC_LIST, soc) - 1
+        s0, s1 = _SOC_LIST[i], _SOC_LIST[i + 1]
+        v0, v1 = _OCV_LIST[i], _OCV_LIST[i + 1]
+        return self.cells * (v0 + (v1 - v0) * (soc - s0) / (s1 - s0))
 
 
 THESIS_BATTERY = BatteryParams()
@@ -90,7 +101,8 @@ class Battery:
     def step(self, u_v2, dt: float) -> None:
         """Draw the power of the squared motor voltages ``u_v2`` for ``dt`` seconds."""
         p = self.params
-        power = float(np.sum(u_v2)) / p.motor_resistance_ohm
+        u = u_v2.tolist() if isinstance(u_v2, np.ndarray) else u_v2
+        power = sum(u) / p.motor_resistance_ohm
         ocv = p.ocv_v(self.soc)
         r = p.internal_resistance_ohm
         b = ocv - r * p.idle_current_a
