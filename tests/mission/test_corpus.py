@@ -33,23 +33,31 @@ COMPLETE = {
     "px4_FW_mission_1.plan": (5, 0),
     "px4_fw_mission.plan": (5, 0),
     "qgc_simple_square.plan": (5, 0),
+    "mavsdk_mission_planner_sample.txt": (3, 0),
+    "mavsdk_qgroundcontrol_sample_with_survey.plan": (13, 7),
 }
 # Flown for `bound` simulated seconds here, to completion in the slow test: (items, bound s,
-# items reached by then at least).
+# items reached by then at least; 0 for those climbing 50-100 m to a first point far away).
 LONG = {
     "ardupilot_AVC2013.txt": (8, 60.0, 1),
     "ardupilot_copter_loiterturns_mission.txt": (5, 60.0, 2),
     "ardupilot_copter_spline_mission.txt": (13, 60.0, 1),
     "ardupilot_plane_ap-circuit.txt": (7, 60.0, 1),
     "qgc_takeoff_mission_crlf.waypoints": (2, 60.0, 1),
+    "ardupilot_copter_inf_loop.txt": (3, 60.0, 1),
+    "qgc_MissionPlanner.waypoints": (5, 60.0, 0),
+    "ardupilot_plane_do_change_speed.txt": (8, 60.0, 0),
+    "ardupilot_plane_CMAC-bigloop.txt": (6, 60.0, 0),
 }
 SLOW_COMPLETE = [
     "ardupilot_AVC2013.txt",
     "ardupilot_copter_loiterturns_mission.txt",
     "ardupilot_copter_spline_mission.txt",
+    "ardupilot_copter_inf_loop.txt",
+    "qgc_MissionPlanner.waypoints",
+    "ardupilot_plane_do_change_speed.txt",
 ]
 
-_NO_TAKEOFF = "the vehicle is on the ground and the first navigation item is"
 # Refused when the file is read: what the message must say (item, command or frame, reason).
 REFUSED_AT_LOAD = {
     "ardupilot_copter_gripper_mission.txt": (
@@ -105,17 +113,10 @@ REFUSED_AT_LOAD = {
         "plan version 42 is not supported; only version 1 is"
     ),
 }
-# Loaded, refused by the quadrotor when the flight starts (fixed-wing missions without a
-# takeoff, a camera-only plan, a fence-only plan): what the message must say.
+# Loaded, refused when the flight starts: there is nothing to fly (a camera-only plan, a
+# fence-only plan). Missions without a takeoff (the fixed-wing ones) climb vertically to their
+# first item first, as PX4 does.
 REFUSED_AT_START = {
-    "ardupilot_copter_inf_loop.txt": f"item 1: {_NO_TAKEOFF} MAV_CMD_NAV_LOITER_TIME (19)",
-    "ardupilot_plane_CMAC-bigloop.txt": f"item 1: {_NO_TAKEOFF} MAV_CMD_NAV_WAYPOINT (16)",
-    "ardupilot_plane_do_change_speed.txt": f"item 1: {_NO_TAKEOFF} MAV_CMD_NAV_WAYPOINT (16)",
-    "mavsdk_mission_planner_sample.txt": f"item 1: {_NO_TAKEOFF} MAV_CMD_NAV_WAYPOINT (16)",
-    "qgc_MissionPlanner.waypoints": f"item 1: {_NO_TAKEOFF} MAV_CMD_NAV_WAYPOINT (16)",
-    "mavsdk_qgroundcontrol_sample_with_survey.plan": (
-        f"item 2: {_NO_TAKEOFF} MAV_CMD_NAV_WAYPOINT (16)"
-    ),
     "mavsdk_qgroundcontrol_sample_with_digicam_control.plan": (
         "the mission has no navigation item; add a MAV_CMD_NAV_TAKEOFF (22)"
     ),
@@ -230,24 +231,29 @@ def _expected_distance_photos(local) -> list[tuple[float, float]]:
     return photos
 
 
-def test_qgcs_survey_with_a_takeoff_in_front_takes_its_photos_where_the_trigger_says():
-    """The MAVSDK survey plan has no takeoff (the quadrotor refuses it on the ground): with one
-    put in front, its QGC-generated transects and DO_SET_CAM_TRIGG_DIST items are flown and the
-    photos are where the trigger distance puts them along the path."""
-    from dataclasses import replace
-
+def test_qgcs_survey_takes_its_photos_where_the_trigger_distance_says():
+    """The MAVSDK survey plan (no takeoff: the vertical climb comes first): its QGC-generated
+    transects and DO_SET_CAM_TRIGG_DIST items are flown and the photos are where the trigger
+    distance puts them along the path."""
     import numpy as np
 
-    from uautopilot.mission.model import MissionItem, to_local
+    from uautopilot.mission.model import to_local
 
-    survey = load_mission(CORPUS / "mavsdk_qgroundcontrol_sample_with_survey.plan")
-    takeoff = MissionItem(1, 3, 22, param4=float("nan"), x=float("nan"), y=float("nan"), z=50.0)
-    items = (takeoff, *(replace(it, seq=it.seq + 1) for it in survey.items))
-    mission = replace(survey, items=items)
+    mission = load_mission(CORPUS / "mavsdk_qgroundcontrol_sample_with_survey.plan")
     s = fly_mission(mission).summary
-    assert s.completed and s.items_reached == s.items_total == 14
+    assert s.completed and s.items_reached == s.items_total == 13
     got = [(p["north_m"], p["east_m"]) for p in s.photos]
     want = _expected_distance_photos(to_local(mission))
     assert len(got) == len(want) >= 6
     assert np.abs(np.array(got) - np.array(want)).max() < 0.5  # the vehicle tracks the legs
     assert all(abs(p["down_m"] + 50.0) < 0.5 for p in s.photos)  # at the survey's 50 m
+
+
+@pytest.mark.slow  # ~30 s of wall time
+def test_an_endless_jump_flies_until_the_time_limit_and_is_reported():
+    mission = load_mission(CORPUS / "ardupilot_plane_CMAC-bigloop.txt")  # DO_JUMP -1 at 5
+    s = fly_mission(mission, FlightConfig(timeout_s=600.0)).summary
+    assert not s.completed
+    assert s.reason == "timeout (MAV_CMD_DO_JUMP (177) item 5 repeats for ever)"
+    ((seq, taken),) = s.jumps
+    assert seq == 5 and taken >= 1

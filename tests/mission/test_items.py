@@ -307,3 +307,15 @@ def test_image_capture_interval_count_and_gimbal():
     texts = " | ".join(s.payload_actions)
     assert "MAV_CMD_VIDEO_START_CAPTURE (2500): video on" in texts
     assert "MAV_CMD_SET_CAMERA_MODE (530): camera mode video" in texts
+
+
+def test_a_mission_without_a_takeoff_climbs_vertically_to_its_first_item_first():
+    # PX4's rule (ArduCopter refuses such a mission): a fixed-wing style mission flies too
+    result, s = fly(mission(at(10, 0, alt=6.0), LAND))
+    assert s.completed and s.items_reached == 2
+    climbing = result.states[:, 2] > -5.5
+    before = result.t < reached(result, 1)[0] - 6.0
+    pos = result.states[climbing & before & (result.t > 0.5)]
+    assert np.max(np.hypot(pos[:, 0], pos[:, 1])) < 0.2  # straight up where it was
+    k = np.searchsorted(result.t, reached(result, 1)[0])
+    assert result.states[k, 0] == pytest.approx(10.0, abs=1.0)

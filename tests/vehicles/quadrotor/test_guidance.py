@@ -659,12 +659,12 @@ def test_refusals_say_what_to_do():
     assert not ok and "not armed" in reason
     g.set_mission(Mission(HOME, ()))  # an empty upload is no mission
     assert g.start_mission() == (False, "no mission: upload one first")
-    g.set_mission(mission((WP, 10.0, 0.0, 5.0)))
+    g.set_mission(mission((MavCmd.NAV_RETURN_TO_LAUNCH, None, None, 0.0)))
     ok, reason = g.start_mission()
     assert reason == (
         "mission cannot start: item 1: the vehicle is on the ground and the first navigation "
-        "item is MAV_CMD_NAV_WAYPOINT (16), not a takeoff; put a MAV_CMD_NAV_TAKEOFF (22) "
-        "before it"
+        "item is MAV_CMD_NAV_RETURN_TO_LAUNCH (20), not a takeoff; put a MAV_CMD_NAV_TAKEOFF "
+        "(22) before it"
     )
     assert not ok
     assert g.mode is GuidanceMode.HOLD
@@ -673,8 +673,8 @@ def test_refusals_say_what_to_do():
     assert (ok, reason) == (False, "item 9 does not exist: the mission has items 1..8")
     assert not g.set_mission_current(0)[0]
     assert g.set_mission_current(4) == (True, "")
-    ok, reason = g.start_mission()  # from item 4 on the ground: no takeoff first
-    assert not ok and "item 4" in reason and "takeoff" in reason
+    # from item 4 on the ground: the vehicle will climb to it vertically first (PX4's rule)
+    assert g.start_mission() == (True, "")
     g.set_armed(True)
     for alt in (NAN, -1.0, 0.0, math.inf):
         ok, reason = g.request_takeoff(alt)

@@ -485,12 +485,16 @@ def test_empty_mission_and_missing_takeoff():
         (MavCmd.DO_CHANGE_SPEED, None, None, 0.0, 1.0, 3.0, -1.0),
         (MavCmd.NAV_WAYPOINT, 10.0, 0.0, 5.0),
     )
-    nav = Navigator(mission)
+    # on the ground it climbs vertically to the waypoint's altitude first (PX4's rule) ...
+    flight = Flight(mission).run(60.0)
+    assert [ev.seq for ev in flight.events() if isinstance(ev, ItemReached)] == [1, 2]
+    # ... but a mission whose first navigation item is a landing or an RTL cannot start there
+    rtl = local_mission((MavCmd.NAV_RETURN_TO_LAUNCH, None, None, 0.0))
     with pytest.raises(MissionError) as info:
-        nav.step(ground_state(), DT)
+        Navigator(rtl).step(ground_state(), DT)
     assert str(info.value).startswith(
-        "item 2: the vehicle is on the ground and the first "
-        "navigation item is MAV_CMD_NAV_WAYPOINT (16)"
+        "item 1: the vehicle is on the ground and the first "
+        "navigation item is MAV_CMD_NAV_RETURN_TO_LAUNCH (20), not a takeoff"
     )
     # the same mission started in the air is flown
     flight = Flight(mission, start=(0.0, 0.0, -5.0)).run(60.0)

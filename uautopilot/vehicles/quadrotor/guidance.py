@@ -36,7 +36,8 @@ changes the guidance makes by itself come out as ``ModeChanged`` events (forward
   too: the vehicle climbs (or descends) vertically to ``alt_m`` and holds.
 - ``start_mission()``: needs an uploaded mission with items ("no mission: upload one first")
   and a mission that can start from here (the navigator's ``check_start``: on the ground the
-  first navigation item must be a NAV_TAKEOFF; its MissionError text is the reason). A mission
+  first navigation item must be a NAV_TAKEOFF or an item it climbs to vertically first, not a
+  LAND or RTL; its MissionError text is the reason). A mission
   paused by HOLD (or RTL / LAND still in the air) resumes from its current item
   (``Navigator.command_resume``); otherwise a new navigator starts on the uploaded mission from
   the current item (see ``set_mission_current``). On the ground disarmed the start is accepted

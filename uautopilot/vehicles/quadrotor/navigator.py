@@ -38,8 +38,10 @@ How a mission is flown (PX4's multicopter mission behaviour, simplified):
   mission did not land it); a LAND or RTL item must be the last item. Landing ends in Landed,
   MissionComplete and DisarmRequested events and ``disarm_request = True``.
 - Starting on the ground (landed flag, or within land_detect_height of home and still) needs a
-  NAV_TAKEOFF as the first navigation item (``check_start``); the navigator asks to be armed
-  and waits while ``state.armed`` is False.
+  NAV_TAKEOFF as the first navigation item, or an item with a position or altitude, which the
+  vehicle first climbs to vertically where it is (at least takeoff_alt_m; PX4's rule, where
+  ArduCopter refuses the mission); a LAND or RTL first is refused (``check_start``). The
+  navigator asks to be armed and waits while ``state.armed`` is False.
 - DO_CHANGE_SPEED applies at once (it is not a navigation item): param1 0 or 1 sets the
   horizontal speed, 2 the climb speed, 3 the descent speed; param2 -1 keeps the speed, -2 goes
   back to the parameter. The override is capped by max_speed_xy / max climb / max descent and
@@ -340,7 +342,9 @@ def check_start(
 ) -> None:
     """Raise MissionError if the mission cannot start from this state.
 
-    On the ground the first navigation item must be NAV_TAKEOFF (DO items before it are fine).
+    On the ground the first navigation item must be a NAV_TAKEOFF, or an item with a position
+    or an altitude, which the vehicle climbs to vertically first (PX4's rule; ArduCopter
+    refuses it): a LAND or an RTL cannot start a mission on the ground.
     """
     params = NavigatorParams() if params is None else params
     check_mission(mission)
@@ -353,7 +357,7 @@ def check_start(
             "MAV_CMD_NAV_TAKEOFF (22)",
             result=MavMissionResult.DENIED,
         )
-    if first.command != MavCmd.NAV_TAKEOFF:
+    if first.command != MavCmd.NAV_TAKEOFF and first.command not in _LIFT_INTO:
         raise MissionError(
             f"the vehicle is on the ground and the first navigation item is "
             f"{_cmd_text(first.command)}, not a takeoff; put a MAV_CMD_NAV_TAKEOFF (22) "
@@ -375,7 +379,22 @@ class _Kind(Enum):
     DESCEND = "descend"  # carrot down at the landing speed until landed
 
 
+#: First navigation items a mission may start with on the ground: the vehicle climbs vertically
+#: where it is to the item's altitude (at least takeoff_alt_m) first, as PX4 does.
+_LIFT_INTO = frozenset(
+    {
+        MavCmd.NAV_WAYPOINT,
+        MavCmd.NAV_LOITER_UNLIM,
+        MavCmd.NAV_LOITER_TURNS,
+        MavCmd.NAV_LOITER_TIME,
+        MavCmd.NAV_LOITER_TO_ALT,
+        MavCmd.NAV_SPLINE_WAYPOINT,
+    }
+)
+
+
 class _Program(Enum):
+    LIFT = "lift"  # the vertical takeoff before a mission that starts without one
     ITEM = "item"
     HOLD = "hold"
     RTL = "rtl"
@@ -673,7 +692,17 @@ class Navigator:
                 self._begin_item(0)
         if self._phase == NavPhase.WAIT_ARM:
             if state.armed is not False:
-                self._begin_item(0)
+                first = next(
+                    (li for li in self._mission.items if li.command in NAV_COMMANDS), None
+                )
+                if first is not None and first.command in _LIFT_INTO:
+                    height = self._params.takeoff_alt_m
+                    if first.down_m is not None:
+                        height = max(height, -first.down_m)
+                    lift = _Stage(_Kind.LEG, NavPhase.TAKEOFF, down=-height)
+                    self._start_program(_Program.LIFT, [lift])
+                else:
+                    self._begin_item(0)
         elif self._phase != NavPhase.LANDED:
             self._run(state, dt)
         return self._output()
@@ -1125,6 +1154,8 @@ class Navigator:
         if self._program == _Program.ITEM:
             self._events.append(ItemReached(self._mission.items[self._index].seq))
             self._begin_item(self._index + 1)
+        elif self._program == _Program.LIFT:
+            self._begin_item(0)
         # HOLD never ends; RTL, LAND and FINAL_LAND end in _landed.
 
     def _landed(self) -> None:
