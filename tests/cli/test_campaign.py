@@ -227,3 +227,20 @@ def test_the_default_campaign_and_options_over_a_campaign_file(tmp_path):
     assert runs == 5 and mission == str(tmp_path / "box.plan") and spec.seed == 3
     assert spec.varying == ("mass",) and spec.dispersions["inertia"].a == 1.2
     assert spec.dispersions["wind"].a == 0.0  # a file or an option: no default dispersions
+
+
+def test_the_certificate_box_and_the_flown_convergence_check(short_mission):
+    from uautopilot.campaign.certificate import Box
+
+    spec = CampaignSpec(
+        {
+            "mass": parse_distribution("0.8:1.2"),
+            "motor_constant": parse_distribution("normal:1,0.05"),
+        }
+    )
+    box = campaign.campaign_box(spec)
+    assert box == Box((0.8, 1.2), (1.0, 1.0), (0.85, 1.15))  # a normal law: +/- 3 sigma
+    mission = load_mission(short_mission)
+    assert campaign.converges(mission, (1.0, 1.0, 1.0), campaign.FlyOptions())
+    # too heavy for its motors (thrust to weight 2.45 x 0.5 / 2.4 < 1): not flyable
+    assert not campaign.converges(mission, (2.4, 1.0, 0.5), campaign.FlyOptions())

@@ -217,22 +217,34 @@ def certify(
 
 
 def largest_scale(
-    certified: Callable[[float], object | None], theta_max: float, tol: float
+    certified: Callable[[float], object | None],
+    theta_max: float,
+    tol: float,
+    start: float = 0.0,
 ) -> tuple[float, object | None, int]:
     """Bisection: the largest theta in [0, theta_max] with ``certified(theta)`` not None.
 
     Returns (theta, its certificate, solves); theta = 0 with None if even theta = 0 fails.
-    Feasibility is monotone in theta because the boxes are nested.
+    Feasibility is monotone in theta because the boxes are nested. ``start``: a scale tried
+    first as the lower end (if it fails, the search goes on in [0, start]).
     """
     solves = 1
     top = certified(theta_max)
     if top is not None:
         return theta_max, top, solves
-    solves += 1
-    best = certified(0.0)
+    lo, hi, best = 0.0, theta_max, None
+    if 0.0 < start < theta_max:
+        solves += 1
+        best = certified(start)
+        if best is not None:
+            lo = start
+        else:
+            hi = start
     if best is None:
-        return 0.0, None, solves
-    lo, hi = 0.0, theta_max
+        solves += 1
+        best = certified(0.0)
+        if best is None:
+            return 0.0, None, solves
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
         solves += 1
@@ -331,12 +343,14 @@ def frozen_scale(
 
 
 def default_cap(campaign_box: Box) -> float:
-    """The largest scale that keeps every varying lower bound > 0 (and at most 20)."""
+    """The largest scale that keeps every varying lower bound >= 0.1 x its centre (and at
+    most 20): a vehicle of a tenth of the mass or inertia it is believed to have is far
+    outside anything a campaign asks about."""
     caps = [20.0]
     for n in NAMES:
         lo, hi = getattr(campaign_box, n)
         if hi > lo:
-            caps.append(0.995 * (0.5 * (lo + hi)) / (0.5 * (hi - lo)))
+            caps.append(0.9 * (0.5 * (lo + hi)) / (0.5 * (hi - lo)))
     return min(caps)
 
 
@@ -351,8 +365,10 @@ def empirical_scale(
     campaign_box: Box,
     theta_max: float,
     tol: float = 0.05,
+    start: float = 0.0,
 ) -> float:
-    """The largest scale whose box corners all converge, by bisection on [0, theta_max].
+    """The largest scale whose box corners all converge, by bisection on [0, theta_max]
+    (``start``, e.g. the certified scale, tried first as the lower end).
 
     ``converge(corners)`` flies (or simulates) each frozen vehicle and says which converged
     (the command line flies the mission on the cluster). Corners only: an interior vehicle
@@ -363,7 +379,7 @@ def empirical_scale(
         corners = box_corners(campaign_box.scaled(campaign_box, theta))
         return True if all(converge(corners)) else None
 
-    return largest_scale(ok, theta_max, tol)[0]
+    return largest_scale(ok, theta_max, tol, start)[0]
 
 
 def single_parameter_boxes(campaign_box: Box) -> dict[str, Box]:
@@ -380,7 +396,7 @@ def single_parameter_boxes(campaign_box: Box) -> dict[str, Box]:
 def format_interval_table(rows: list[tuple[str, Box, dict[str, float]]]) -> str:
     """rows: (what varies, the campaign box, {method: theta}); prints each box's intervals."""
     methods = list(rows[0][2]) if rows else []
-    lines = [f"{'varied':<16}" + "".join(f"{m:>34}" for m in methods)]
+    lines = [f"{'varied':<22}" + "".join(f"{m:>38}" for m in methods)]
     for label, box, thetas in rows:
         for n in NAMES:
             lo, hi = getattr(box, n)
@@ -391,7 +407,7 @@ def format_interval_table(rows: list[tuple[str, Box, dict[str, float]]]) -> str:
                 b = box.scaled(box, thetas[m])
                 a, z = getattr(b, n)
                 cells.append(f"{LABELS[n]} [{a:.3f}, {z:.3f}] {thetas[m]:5.2f}x")
-            lines.append(f"{label:<16}" + "".join(f"{c:>34}" for c in cells))
+            lines.append(f"{label:<22}" + "".join(f"{c:>38}" for c in cells))
             label = ""
     return "\n".join(lines)
 

@@ -3,10 +3,14 @@
 Each run is ``uautopilot fly`` of the mission with the run's dispersion
 (``uautopilot.campaign.dispersions.draw_run``): the same ``sim.flight.fly_mission``, the plant
 built as ``fly`` builds it (``flight_config``). Runs go to the workers in chunks (one task
-flies several runs, so a task's overhead is shared); each finished chunk is appended to the
-Parquet file as one row group and dropped (nothing but the chunks in flight is held); the
-report is computed from the file at the end. Ctrl-C cancels what is not finished and keeps
-what is (the file stays valid).
+flies several runs, so a task's overhead is shared); finished rows are appended to the
+Parquet file in row groups of ``ROW_GROUP`` and dropped (nothing but the chunks in flight and
+one row group is held); the report is computed from the file at the end. Ctrl-C cancels
+what is not finished and keeps what is (the file stays valid).
+
+``--certificate``: the thesis chapter 3 certificate of the box of mass, inertia and motor
+constant the campaign spans (``uautopilot.campaign.certificate``), beside the frozen-linear
+scale and the flown one (the box's corners flown on the cluster, bisection on the scale).
 
 The cluster: by default an embedded ``LocalCluster`` of one single-threaded worker process per
 core, started and stopped by the command (its processes ignore the terminal's Ctrl-C: the
@@ -56,6 +60,8 @@ SUMMARY_COLUMNS = (
 #: key of the campaign's description in the Parquet file's metadata
 META_KEY = b"uautopilot.campaign"
 DEFAULT_RUNS = 100
+#: rows per Parquet row group: at most this many finished rows are held before writing
+ROW_GROUP = 64
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,6 +138,94 @@ def fly_chunk(mission, spec: CampaignSpec, runs: list[int], options: FlyOptions)
     return [fly_run(mission, spec, k, options) for k in runs]
 
 
+def converges(mission, corner: tuple[float, float, float], options: FlyOptions) -> bool:
+    """Does the frozen vehicle (mass, inertia, motor constant scales) fly the mission to its
+    end in still air without noise (the empirical side of the certificate)?"""
+    from sim.flight import fly_mission
+
+    m, i, c = corner
+    d = RunDispersion(-1, 0.0, 0.0, 0.0, 0, float(m), float(i), float(c), 0.0, 0.0)
+    try:
+        return bool(fly_mission(mission, flight_config(d, options)).summary.completed)
+    except UAutopilotError:  # e.g. a vehicle too heavy to hover, a non-finite wrench
+        return False
+
+
+def campaign_box(spec: CampaignSpec):
+    """The certificate's box: each of mass, inertia, motor constant over its dispersion's
+    bounds (a range, mean +/- 3 sigma of a normal law, or its fixed value)."""
+    from uautopilot.campaign.certificate import Box
+
+    return Box(*(spec.dispersions[n].bounds() for n in ("mass", "inertia", "motor_constant")))
+
+
+def check_certificate(
+    client, mission_f, spec: CampaignSpec, out: Path, options: FlyOptions, tol: float = 0.05
+) -> dict:
+    """Certified (LMI), frozen-linear and empirical (flown) scales of the campaign's box, all
+    parameters together and each alone, and the campaign's runs inside the certified box."""
+    import numpy as np
+
+    from uautopilot.campaign.certificate import (
+        LABELS,
+        LoopConstants,
+        default_cap,
+        empirical_scale,
+        format_interval_table,
+        frozen_scale,
+        largest_certified_box,
+        single_parameter_boxes,
+    )
+    from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
+
+    lc = LoopConstants.of(QuadrotorCascade().constants)
+    box = campaign_box(spec)
+    # converged = completes within 1.5x the nominal vehicle's time + 10 s (a loop that does
+    # not diverge but wanders is not waited for until the campaign's timeout)
+    nominal = client.submit(fly_run, mission_f, CampaignSpec(), 0, options, pure=False).result()
+    if not nominal["completed"]:
+        raise InvalidInputError(
+            f"certificate: the nominal vehicle does not complete the mission ({nominal['reason']})"
+        )
+    check = dataclasses.replace(options, timeout_s=1.5 * nominal["sim_time_s"] + 10.0)
+
+    def fly(corners):
+        futures = client.map(converges, [mission_f] * len(corners), corners,
+                             [check] * len(corners), pure=False)  # fmt: skip
+        return client.gather(futures)
+
+    rows, certs = [], {}
+    boxes = {"all together": box} if len(single_parameter_boxes(box)) > 1 else {}
+    boxes.update({f"{LABELS[n]} alone": b for n, b in single_parameter_boxes(box).items()})
+    for label, b in boxes.items():
+        cap = default_cap(b)
+        cert = largest_certified_box(lc, b)
+        certs[label] = cert
+        frozen = frozen_scale(lc, b, cap)
+        flown = empirical_scale(fly, b, cap, tol, start=cert.theta)
+        rows.append((label, b, {"certified (LMI)": cert.theta, "frozen linear": frozen,
+                                "flown (corners)": flown}))  # fmt: skip
+    main_cert = certs[next(iter(boxes))]
+    columns, _ = read_results(out)
+    inside = main_cert.box.contains(
+        columns["mass_scale"], columns["inertia_scale"], columns["motor_constant_scale"]
+    )
+    done = np.asarray(columns["completed"], dtype=bool)
+    return {
+        "statement": main_cert.statement(),
+        "table": format_interval_table(rows),
+        "runs_inside": int(inside.sum()),
+        "runs_inside_completed": int((inside & done).sum()),
+        "runs_outside": int((~inside).sum()),
+        "runs_outside_completed": int((~inside & done).sum()),
+        "scales": {label: thetas for label, _, thetas in rows},
+        "certified_box": {
+            n: list(getattr(main_cert.box, n)) for n in ("mass", "inertia", "motor_constant")
+        },
+        "lyapunov_residual": main_cert.residual,
+    }
+
+
 def _schema(spec: CampaignSpec, meta: dict):
     import pyarrow as pa
 
@@ -160,6 +254,7 @@ class CampaignOutcome:
     startup_s: float  # until the cluster was up (its start, or the connection)
     workers: int
     interrupted: bool
+    then: object = None  # what ``then(client, mission_future)`` returned
 
 
 def _chunks(runs: int, size: int):
@@ -179,10 +274,13 @@ def run_campaign(
     workers: int | None = None,
     chunk: int | None = None,
     progress=None,
+    then=None,
 ) -> CampaignOutcome:
     """Fly ``runs`` runs on a cluster, streaming each finished chunk to ``out_path`` (Parquet).
 
-    ``progress(n)`` is called with the number of runs each finished chunk adds.
+    ``progress(n)`` is called with the number of runs each finished chunk adds; ``then(client,
+    mission_future)`` (if given, and not interrupted) runs on the same cluster once the file is
+    complete.
     """
     import logging
 
@@ -217,44 +315,62 @@ def run_campaign(
         raise
     startup = time.perf_counter() - t0
     schema = _schema(spec, meta)
-    writer = pq.ParquetWriter(str(out_path), schema)
-    done = 0
-    interrupted = False
-    futures = []
+    done, interrupted, extra, wall = 0, False, None, None
+    in_flight: set = set()
+    buffer: list[dict] = []
+    n_workers = 1
     try:
-        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        size = chunk if chunk is not None else max(1, min(8, runs // (4 * n_workers) or 1))
-        pending = _chunks(runs, size)
-        mission_f = client.scatter(mission, broadcast=True)
-        window = 4 * n_workers  # chunks in flight: enough to keep every worker busy
-
-        def submit(batch):
-            return client.submit(fly_chunk, mission_f, spec, batch, options, pure=False)
-
-        futures = [submit(b) for _, b in zip(range(window), pending, strict=False)]
-        queue = as_completed(futures)
-        for future in queue:
-            rows = future.result()
-            writer.write_table(pa.Table.from_pylist(rows, schema=schema))
-            done += len(rows)
-            future.release()
-            if progress is not None:
-                progress(len(rows))
-            nxt = next(pending, None)
-            if nxt is not None:
-                queue.add(submit(nxt))
-    except KeyboardInterrupt:
-        interrupted = True
-        client.cancel([f for f in futures if not f.done()])
-    finally:
-        writer.close()
+        writer = pq.ParquetWriter(str(out_path), schema)
         try:
-            client.cancel(futures)
+            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+            size = chunk if chunk is not None else max(1, min(8, runs // (4 * n_workers) or 1))
+            pending = _chunks(runs, size)
+            mission_f = client.scatter(mission, broadcast=True)
+            window = 4 * n_workers  # chunks in flight: enough to keep every worker busy
+
+            def submit(batch):
+                f = client.submit(fly_chunk, mission_f, spec, batch, options, pure=False)
+                in_flight.add(f)
+                return f
+
+            queue = as_completed([submit(b) for _, b in zip(range(window), pending, strict=False)])
+            for future in queue:
+                rows = future.result()
+                buffer += rows
+                if len(buffer) >= ROW_GROUP:
+                    writer.write_table(pa.Table.from_pylist(buffer, schema=schema))
+                    buffer = []
+                done += len(rows)
+                in_flight.discard(future)
+                future.release()
+                if progress is not None:
+                    progress(len(rows))
+                nxt = next(pending, None)
+                if nxt is not None:
+                    queue.add(submit(nxt))
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:  # a valid file of the finished chunks, also after Ctrl-C
+            if buffer:
+                writer.write_table(pa.Table.from_pylist(buffer, schema=schema))
+            writer.close()
+        wall = time.perf_counter() - t0
+        if then is not None and not interrupted:
+            try:
+                extra = then(client, mission_f)
+            except KeyboardInterrupt:
+                interrupted = True
+    finally:
+        if wall is None:
+            wall = time.perf_counter() - t0
+        try:
+            if in_flight:
+                client.cancel(list(in_flight))
         finally:
             client.close()
             if cluster is not None:
                 cluster.close()
-    return CampaignOutcome(done, runs, time.perf_counter() - t0, startup, n_workers, interrupted)
+    return CampaignOutcome(done, runs, wall, startup, n_workers, interrupted, extra)
 
 
 def read_results(path: str | Path):
@@ -353,6 +469,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=_positive, default=None, help="simulated-time limit per run")
     p.add_argument("--json", action="store_true", help="print the JSON summary only")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument(
+        "--certificate",
+        action="store_true",
+        help="also certify the box of mass, inertia and motor constant (thesis ch. 3 LMIs on "
+        "the cascade linearised about hover) and find the flown boundary by bisection",
+    )
     return p
 
 
@@ -425,6 +547,9 @@ def main(argv: list[str] | None = None) -> int:
             workers=args.workers,
             chunk=args.chunk,
             progress=bar.update if bar is not None else None,
+            then=(lambda client, mf: check_certificate(client, mf, spec, out, options))
+            if args.certificate
+            else None,
         )
     except OSError as exc:  # the scheduler cannot be reached
         print(f"uautopilot campaign: {args.scheduler}: {exc}", file=sys.stderr)
@@ -451,6 +576,8 @@ def main(argv: list[str] | None = None) -> int:
         "spec": spec.as_dict(),
         **report.as_dict(),
     }
+    if outcome.then is not None:
+        summary["certificate"] = outcome.then
     report_dir.mkdir(exist_ok=True)
     (report_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plots = [] if args.no_plots else write_plots(columns, spec, report_dir)
@@ -463,6 +590,16 @@ def main(argv: list[str] | None = None) -> int:
             f"{outcome.workers} workers) -> {out}"
         )
         print(format_report(report))
+        if outcome.then is not None:
+            c = outcome.then
+            print(c["statement"])
+            print(
+                f"campaign runs inside the certified box: {c['runs_inside_completed']} of "
+                f"{c['runs_inside']} completed; outside: {c['runs_outside_completed']} of "
+                f"{c['runs_outside']}"
+            )
+            print("certified vs frozen linear vs flown (box scale theta, bisection):")
+            print(c["table"])
         print(f"report: {report_dir / 'summary.json'}" + "".join(f", {p}" for p in plots))
     if outcome.interrupted:
         print(
