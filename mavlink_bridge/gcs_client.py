@@ -47,7 +47,8 @@ class Progress:
 
 
 class GroundStation:
-    """One vehicle (system 1, component 1) seen through ``url`` (default: PX4 SITL's 14550)."""
+    """One vehicle (system ``vehicle_id``, component 1) seen through ``url`` (default: PX4
+    SITL's 14550)."""
 
     def __init__(
         self,
@@ -58,6 +59,7 @@ class GroundStation:
         loss: LossModel | None = None,
         signing: Signing | None = None,
         tlog: TlogWriter | None = None,
+        vehicle_id: int = 1,
     ):
         """``loss``: drop frames both ways on this side (tests of a lossy link).
         ``signing``: sign what we send and check what arrives (the vehicle's key).
@@ -72,6 +74,7 @@ class GroundStation:
             tlog=tlog,
         )
         self.timeout_s = timeout_s
+        self.vehicle_id = int(vehicle_id)
         self.vehicle_name = vehicle_name
         self.progress = Progress()
         self._last_hb_sent = -math.inf
@@ -93,7 +96,7 @@ class GroundStation:
         out = []
         for rx in self.link.recv(wait_s):
             msg = rx.msg
-            if msg.get_srcSystem() != 1 or msg.get_srcComponent() != 1:
+            if msg.get_srcSystem() != self.vehicle_id or msg.get_srcComponent() != 1:
                 continue
             kind = msg.get_type()
             p = self.progress
@@ -145,7 +148,7 @@ class GroundStation:
             WireItem.from_message(_item_int(item, seq)) for seq, item in enumerate(mission.items)
         ]
         texts_before = len(self.progress.statustext)
-        last_sent = mavlink.MAVLink_mission_count_message(1, 1, len(wire), 0)
+        last_sent = mavlink.MAVLink_mission_count_message(self.vehicle_id, 1, len(wire), 0)
         self.link.send(last_sent)
         sent_last_item = not wire
         now = time.monotonic()
@@ -157,7 +160,7 @@ class GroundStation:
             for msg in self._pump(0.05):
                 kind = msg.get_type()
                 if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and msg.seq < len(wire):
-                    last_sent = wire[msg.seq].to_message(msg.seq, (1, 1))
+                    last_sent = wire[msg.seq].to_message(msg.seq, (self.vehicle_id, 1))
                     self.link.send(last_sent)
                     sent_last_item |= msg.seq == len(wire) - 1
                     now = time.monotonic()
@@ -198,7 +201,9 @@ class GroundStation:
         """COMMAND_LONG, resent every 0.5 s until its COMMAND_ACK; returns the MAV_RESULT."""
         p = [*params, *([0.0] * (7 - len(params)))]
         for attempt in range(retries):
-            self.link.send(mavlink.MAVLink_command_long_message(1, 1, command, attempt, *p))
+            self.link.send(
+                mavlink.MAVLink_command_long_message(self.vehicle_id, 1, command, attempt, *p)
+            )
             deadline = time.monotonic() + 0.5
             while time.monotonic() < deadline:
                 for msg in self._pump(0.05):

@@ -120,8 +120,15 @@ class RuntimeConfig:
     observers: Sequence[Callable] = ()
     #: who is obeyed: ground-station system ids, signing key file and mode
     authority: AuthorityConfig = field(default_factory=AuthorityConfig)
+    #: this vehicle's MAVLink system id (1..N for the vehicles of a multi-vehicle SITL)
+    system_id: int = 1
 
     def __post_init__(self) -> None:
+        sid = self.system_id
+        if isinstance(sid, bool) or not isinstance(sid, int) or not 1 <= sid <= 250:
+            raise InvalidInputError(
+                f"RuntimeConfig.system_id = {sid!r}: give 1..250 (above are ground stations)"
+            )
         try:
             vehicle(self.vehicle)
         except InvalidInputError as exc:
@@ -165,15 +172,18 @@ class AutopilotRuntime:
             linearise=cfg.linearise,
         )
         self.hil = CODECS[spec.name](cfg.home, params=cfg.controller_params)
-        self.missions = MissionProtocol(home=cfg.home, validator=self.stack.validate)
+        sid = cfg.system_id
+        self.missions = MissionProtocol(
+            home=cfg.home, validator=self.stack.validate, system_id=sid
+        )
         self.params = ParameterTable(
-            default_specs(cfg.navigator, CascadeGains(dt=self.dt), cfg.authority)
+            default_specs(cfg.navigator, CascadeGains(dt=self.dt), cfg.authority), system_id=sid
         )
         self.telemetry = Telemetry(vehicle_type=spec.mav_type)
-        self.offboard = OffboardReceiver(home=cfg.home)
-        self.failsafe = GcsFailsafe()
+        self.offboard = OffboardReceiver(home=cfg.home, system_id=sid)
+        self.failsafe = GcsFailsafe(system_id=sid)
         self.commander = Commander(
-            _Vehicle(self.guidance, self.missions), self.telemetry, self.offboard
+            _Vehicle(self.guidance, self.missions), self.telemetry, self.offboard, system_id=sid
         )
         auth = cfg.authority
         key_path = auth.signing_key_path
@@ -185,7 +195,7 @@ class AutopilotRuntime:
             self.signing = Signing(
                 None, auth.sign_mode, allow_unsigned=auth.allow_unsigned, key_path=key_path
             )
-        self.authority = Authority(auth)
+        self.authority = Authority(auth, system_id=sid)
         self.battery = Battery(spec.battery) if spec.battery is not None else None
         self.battery_levels = BatteryLevels()
         self._battery_level = BatteryLevel.OK
@@ -207,6 +217,7 @@ class AutopilotRuntime:
             authority=self.authority,
             signing=self.signing,
             may_change_key=lambda: not self.commander.armed,
+            system_id=sid,
         )
         self.sim = SimulatorLink(
             cfg.sim_url, cfg.sim_timeout_s, connect_timeout_s=cfg.connect_timeout_s, home=cfg.home

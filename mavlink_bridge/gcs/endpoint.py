@@ -101,6 +101,7 @@ class GroundStationEndpoint:
         authority: Authority | None = None,
         signing: Signing | None = None,
         may_change_key: Callable[[], bool] | None = None,
+        system_id: int = 1,
     ):
         links = []
         try:
@@ -108,7 +109,7 @@ class GroundStationEndpoint:
                 links.append(
                     Link.open(
                         url,
-                        system_id=1,
+                        system_id=system_id,
                         component_id=1,
                         tlog=tlog,
                         loss=loss,

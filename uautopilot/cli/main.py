@@ -221,15 +221,33 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
     from uautopilot.errors import UAutopilotError
 
     if args.mission is None:
-        print(
-            "uautopilot sitl: simulator on tcp 127.0.0.1:4560, autopilot streaming to udp "
-            "127.0.0.1:14550 and :14540; connect a ground station (Ctrl-C to stop)",
-            flush=True,
-        )
+        n = args.vehicles
+        if n == 1:
+            print(
+                "uautopilot sitl: simulator on tcp 127.0.0.1:4560, autopilot streaming to udp "
+                "127.0.0.1:14550 and :14540; connect a ground station (Ctrl-C to stop)",
+                flush=True,
+            )
+        else:
+            print(
+                f"uautopilot sitl: {n} vehicles, system ids 1..{n}, simulators on tcp "
+                f"127.0.0.1:4560..{4560 + n - 1}; all stream to udp 127.0.0.1:14550, vehicle i "
+                f"also to :{14540}+i (MAVSDK: udpin://0.0.0.0:{14540}..{14540 + n - 1}); "
+                "Ctrl-C to stop",
+                flush=True,
+            )
         return serve(
             speed_factor=args.speed_factor if args.speed_factor is not None else 1.0,
             vehicle=args.vehicle,
+            vehicles=n,
         )
+    if args.vehicles != 1:
+        print(
+            "uautopilot sitl: --vehicles N serves ground stations (no mission file): fly each "
+            "vehicle's mission from MAVSDK, MAVProxy or QGroundControl",
+            file=sys.stderr,
+        )
+        return 2
     from uautopilot.cli.paths import check_output
 
     try:
@@ -435,6 +453,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="record the flight for rerun (from its .tlog: kept beside FILE.rrd "
         "unless --tlog names another); the autopilot writes the controller's internals to "
         "FILE.controller.rrd",
+    )
+    sitl.add_argument(
+        "--vehicles",
+        type=int,
+        default=1,
+        metavar="N",
+        choices=range(1, 17),
+        help="without a mission: N vehicles on PX4's multi-vehicle ports (system ids 1..N, "
+        "simulators 4560+i, MAVSDK 14540+i, all to the ground station on 14550)",
     )
     sitl.add_argument("--verbose", action="store_true", help="show the processes' output")
     sitl.add_argument(

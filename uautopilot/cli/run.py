@@ -47,6 +47,13 @@ def build_parser() -> argparse.ArgumentParser:
         "and udpout:127.0.0.1:14540); end it in ?trusted to accept SETUP_SIGNING on it",
     )
     p.add_argument(
+        "--system-id",
+        type=int,
+        default=1,
+        metavar="ID",
+        help="this vehicle's MAVLink system id (1; 1..N for the vehicles of `sitl --vehicles N`)",
+    )
+    p.add_argument(
         "--gcs-sysids",
         type=argparse_type(parse_sysid_range),
         default=DEFAULT_GCS_SYSIDS,
@@ -161,6 +168,7 @@ def runtime_config(args: argparse.Namespace) -> RuntimeConfig:
         record_path=args.record,
         observers=observers,
         duration_s=args.duration,
+        system_id=args.system_id,
         authority=AuthorityConfig(
             gcs_sysids=args.gcs_sysids,
             sign_mode=SignMode.parse(args.signing_mode),

@@ -500,6 +500,19 @@ def _summary(sim: dict, ap: dict, n_items: int, completed: bool) -> FlightSummar
     )
 
 
+#: PX4's multi-vehicle SITL ports: vehicle i (0-based) has simulator 4560 + i, system id
+#: i + 1, its offboard-API (MAVSDK) stream on 14540 + i; every vehicle streams to the ground
+#: station on 14550, which tells them apart by system id
+GCS_PORT = 14550
+OFFBOARD_PORT = 14540
+
+
+def vehicle_ports(i: int, sim_port: int = 4560) -> tuple[int, int, tuple[str, ...]]:
+    """(simulator port, system id, ground-station URLs) of vehicle ``i`` of a SITL."""
+    urls = (f"udpout:127.0.0.1:{GCS_PORT}", f"udpout:127.0.0.1:{OFFBOARD_PORT + i}")
+    return sim_port + i, i + 1, urls
+
+
 def serve(
     sim_port: int = 4560,
     gcs_urls: tuple[str, ...] = (),
@@ -507,40 +520,58 @@ def serve(
     speed_factor: float | None = 1.0,
     log=None,
     vehicle: str = registry.DEFAULT,
+    vehicles: int = 1,
 ) -> int:
-    """Run both processes for an external ground station until one of them ends (returns 1,
+    """Run the processes for external ground stations until one of them ends (returns 1,
     naming it with its message), SIGTERM (returns 0) or Ctrl-C (returns 130, after one line
-    saying so); both are ended before it returns. ``log``: where their output goes (default:
-    this process's stderr)."""
+    saying so); all are ended before it returns. ``vehicles`` > 1: that many simulator and
+    autopilot pairs on PX4's multi-vehicle ports (``vehicle_ports``; ``gcs_urls`` must then be
+    empty). ``log``: where their output goes (default: this process's stderr)."""
     spec = registry.vehicle(vehicle)
-    sim_args = [f"--port={sim_port}", f"--vehicle={spec.name}"]
-    ap_args = [f"--sim=tcp:127.0.0.1:{sim_port}", f"--vehicle={spec.name}"]
-    if home:
-        sim_args += [f"--home={home}"]
-        ap_args += [f"--home={home}"]
-    if speed_factor is not None:
-        sim_args += [f"--speed-factor={float(speed_factor)!r}"]
-    for url in gcs_urls:
-        ap_args += [f"--gcs={url}"]
+    if isinstance(vehicles, bool) or not isinstance(vehicles, int) or not 1 <= vehicles <= 16:
+        raise InvalidInputError(f"vehicles = {vehicles!r}: give 1..16")
+    if vehicles > 1 and gcs_urls:
+        raise InvalidInputError(
+            "several vehicles take PX4's ports (14550 for all, 14540 + i each): give no "
+            "ground-station URLs"
+        )
+    pairs = []
+    for i in range(vehicles):
+        port, system_id, urls = (
+            vehicle_ports(i, sim_port) if vehicles > 1 else (sim_port, 1, gcs_urls)
+        )
+        sim_args = [f"--port={port}", f"--vehicle={spec.name}"]
+        ap_args = [f"--sim=tcp:127.0.0.1:{port}", f"--vehicle={spec.name}"]
+        ap_args += [f"--system-id={system_id}"]
+        if home:
+            sim_args += [f"--home={home}"]
+            ap_args += [f"--home={home}"]
+        if speed_factor is not None:
+            sim_args += [f"--speed-factor={float(speed_factor)!r}"]
+        ap_args += [f"--gcs={url}" for url in urls]
+        pairs.append((sim_args, ap_args))
     t0 = time.monotonic()
+    out = log if log is not None else sys.stderr
     with _stop_on_sigterm():
-        procs = _Processes(sim_args, ap_args, log if log is not None else sys.stderr)
+        started = []
         try:
+            for sim_args, ap_args in pairs:
+                started.append(_Processes(sim_args, ap_args, out))
             while True:
-                procs.check()
+                for procs in started:
+                    procs.check()
                 time.sleep(0.2)
         except Stopped:
             status, said = 0, None
         except KeyboardInterrupt:
             status = 130
-            said = (
-                f"interrupted (Ctrl-C) after {time.monotonic() - t0:.0f} s; simulator and "
-                "autopilot stopped"
-            )
+            what = "simulator and autopilot" if vehicles == 1 else f"{vehicles} vehicles"
+            said = f"interrupted (Ctrl-C) after {time.monotonic() - t0:.0f} s; {what} stopped"
         except VehicleError as exc:
             status, said = 1, str(exc)
         finally:
-            procs.stop()
+            for procs in started:
+                procs.stop()
     if said:  # after the processes' last words
         print(f"uautopilot sitl: {said}", file=sys.stderr)
     return status
