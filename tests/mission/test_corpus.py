@@ -249,10 +249,14 @@ def test_qgcs_survey_takes_its_photos_where_the_trigger_distance_says():
     assert all(abs(p["down_m"] + 50.0) < 0.5 for p in s.photos)  # at the survey's 50 m
 
 
-@pytest.mark.slow  # ~30 s of wall time
+@pytest.mark.slow  # ~20 s of wall time
 def test_an_endless_jump_flies_until_the_time_limit_and_is_reported():
+    from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
+
     mission = load_mission(CORPUS / "ardupilot_plane_CMAC-bigloop.txt")  # DO_JUMP -1 at 5
-    s = fly_mission(mission, FlightConfig(timeout_s=600.0)).summary
+    # its loop is 1.5 km: at 8 m/s instead of 2 the jump comes within 400 s of flight
+    fast = NavigatorParams(cruise_speed_m_s=8.0)
+    s = fly_mission(mission, FlightConfig(navigator=fast, timeout_s=400.0)).summary
     assert not s.completed
     assert s.reason == "timeout (MAV_CMD_DO_JUMP (177) item 5 repeats for ever)"
     ((seq, taken),) = s.jumps
