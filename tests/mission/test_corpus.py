@@ -4,8 +4,11 @@ fly`` runs), or refused with a message naming the item, the command by name and 
 the reason.
 
 Flights: short missions are flown to completion here; longer ones are flown for a bounded
-simulated time here (their first items reached, in order, on track) and to completion in the
-slow-marked test (measured on the 2-core VM: 20-50 s of wall time each).
+simulated time here (their first items reached, in order, on track), and those with items the
+short ones lack (a jump, splines, orbits, camera shots) to completion in the slow-marked test
+(measured on the 2-core VM: 12-40 s of wall time each). Plain waypoint tours of 10-30 min of
+flight (ArduPlane's speed test, QGC's Mission Planner file, the circuit, the 13.5 km leg) are
+only flown for the bounded time, to keep the suite short.
 """
 
 from __future__ import annotations
@@ -54,8 +57,6 @@ SLOW_COMPLETE = [
     "ardupilot_copter_loiterturns_mission.txt",
     "ardupilot_copter_spline_mission.txt",
     "ardupilot_copter_inf_loop.txt",
-    "qgc_MissionPlanner.waypoints",
-    "ardupilot_plane_do_change_speed.txt",
 ]
 
 # Refused when the file is read: what the message must say (item, command or frame, reason).
