@@ -169,6 +169,7 @@ def fly_mission(
     controller = stack.controller
     guidance = stack.guidance
     plant = QuadrotorSim(cfg.plant_params, substeps=cfg.substeps, ground_z_m=0.0, wind=cfg.wind)
+    stack.validate(mission)  # PX4's feasibility checks, as the MAVLink upload runs them
     guidance.set_mission(mission)
     timeout = (
         cfg.timeout_s

@@ -46,7 +46,6 @@ LONG = {
     "ardupilot_copter_loiterturns_mission.txt": (5, 60.0, 2),
     "ardupilot_copter_spline_mission.txt": (13, 60.0, 1),
     "ardupilot_plane_ap-circuit.txt": (7, 60.0, 1),
-    "qgc_takeoff_mission_crlf.waypoints": (2, 60.0, 1),
     "ardupilot_copter_inf_loop.txt": (3, 60.0, 1),
     "qgc_MissionPlanner.waypoints": (5, 60.0, 0),
     "ardupilot_plane_do_change_speed.txt": (8, 60.0, 0),
@@ -115,13 +114,17 @@ REFUSED_AT_LOAD = {
     ),
 }
 # Loaded, refused when the flight starts: there is nothing to fly (a camera-only plan, a
-# fence-only plan). Missions without a takeoff (the fixed-wing ones) climb vertically to their
+# fence-only plan), or PX4's feasibility check fails (uautopilot.mission.feasibility). Missions without a takeoff (the fixed-wing ones) climb vertically to their
 # first item first, as PX4 does.
 REFUSED_AT_START = {
     "mavsdk_qgroundcontrol_sample_with_digicam_control.plan": (
         "the mission has no navigation item; add a MAV_CMD_NAV_TAKEOFF (22)"
     ),
     "mavsdk_qgroundcontrol_sample_without_mission.plan": "no mission: upload one first",
+    # QGC's test text: its first waypoint is 13.4 km from its home line (PX4 refuses it too)
+    "qgc_takeoff_mission_crlf.waypoints": (
+        "item 2 (MAV_CMD_NAV_WAYPOINT (16)) is 13,438 m from home, over MIS_DIST_1WP 900 m"
+    ),
 }
 
 
