@@ -101,7 +101,7 @@ def flight_config(d: RunDispersion, options: FlyOptions = FlyOptions()):
         wind=wind,
         timeout_s=options.timeout_s,
         sensor_noise_std=d.noise_std(),
-        sensor_noise_seed=d.gust_seed + 1,
+        sensor_noise_seed=d.gust_seed + 1,  # its own generator, seeded from the run's stream
     )
 
 
