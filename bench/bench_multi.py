@@ -1,7 +1,8 @@
 """Many vehicles at once: ``uautopilot sitl --vehicles N`` for N = 1, 2, 4, 8, paced at 1x, 5x
 and as fast as lockstep goes (``--speed-factor 1000``: no vehicle reaches it).
 
-Each configuration runs for ``--seconds`` of wall time with the vehicles idle on the ground
+Each configuration runs, once every simulator has its autopilot, for ``--seconds`` of wall
+time with the vehicles idle on the ground
 (no ground station: the loop's own cost), then gets SIGTERM; every simulator prints its closing
 line ("simulated S s (K steps) in W s wall"), from which the benchmark takes each vehicle's
 real-time factor and the aggregate control steps/s. Prints a table and the largest N whose
@@ -29,14 +30,21 @@ PACES = (("1x", 1.0), ("5x", 5.0), ("max", 1000.0))
 
 def run(n: int, speed: float, seconds: float) -> list[tuple[float, int, float]]:
     """(sim s, steps, wall s) of each of the ``n`` simulators."""
-    with tempfile.TemporaryFile("w+") as out:
+    with tempfile.NamedTemporaryFile("w+") as out:
         proc = subprocess.Popen(
             [*UAUTOPILOT, "sitl", f"--vehicles={n}", f"--speed-factor={speed}", "--verbose"],
             cwd=REPO,
             stdout=out,
             stderr=subprocess.STDOUT,
         )
-        time.sleep(seconds)
+        deadline = time.monotonic() + 180.0  # 2N processes importing on a small machine
+        while time.monotonic() < deadline and proc.poll() is None:
+            out.flush()
+            with open(out.name) as f:
+                if f.read().count("autopilot connected") >= n:
+                    break
+            time.sleep(0.5)
+        time.sleep(seconds)  # every vehicle flying its lockstep loop
         proc.send_signal(signal.SIGTERM)
         try:
             proc.wait(30)
