@@ -580,7 +580,8 @@ def main(argv: list[str] | None = None) -> int:
         summary["certificate"] = outcome.then
     report_dir.mkdir(exist_ok=True)
     (report_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    plots = [] if args.no_plots else write_plots(columns, spec, report_dir)
+    certified = None if outcome.then is None else outcome.then["certified_box"]
+    plots = [] if args.no_plots else write_plots(columns, spec, report_dir, certified)
     if args.json:
         print(json.dumps(summary))
     else:
@@ -611,9 +612,14 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def write_plots(columns: dict, spec: CampaignSpec, folder: Path) -> list[Path]:
-    """Histograms of the metrics and the dispersion-space map of failures (PNG)."""
+def write_plots(
+    columns: dict, spec: CampaignSpec, folder: Path, certified: dict | None = None
+) -> list[Path]:
+    """Histograms of the metrics and the dispersion-space map of failures (PNG): the first
+    two varying of mass, inertia, motor constant, wind, gusts, lag, noise, with the certified
+    box drawn when ``certified`` ({name: [lo, hi]}) is given."""
     import matplotlib
+    import matplotlib.patches
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -644,11 +650,12 @@ def write_plots(columns: dict, spec: CampaignSpec, folder: Path) -> list[Path]:
         "gust_std": "gust_std_m_s",
         "noise": "noise_scale",
     }
-    varying = [n for n in spec.varying if n in column_of]
+    order = ("mass", "inertia", "motor_constant", "wind", "gust_std", "motor_lag", "noise")
+    varying = [n for n in order if n in spec.varying and n in column_of]
     wind = np.hypot(columns["wind_n_m_s"], columns["wind_e_m_s"])
     axes_data = [(n, np.asarray(columns[column_of[n]], dtype=float)) for n in varying]
     if "wind" in spec.varying:
-        axes_data.append(("wind", wind))
+        axes_data.insert(sum(n in varying for n in order[:3]), ("wind", wind))
     if len(axes_data) == 1:
         axes_data.append(("run", np.asarray(columns["run"], dtype=float)))
     if len(axes_data) >= 2:
@@ -662,6 +669,14 @@ def write_plots(columns: dict, spec: CampaignSpec, folder: Path) -> list[Path]:
         ax.set_xlabel(nx)
         ax.set_ylabel(ny)
         ax.legend(loc="best", fontsize=8)
+        if certified is not None and nx in certified and ny in certified:
+            (x0, x1), (y0, y1) = certified[nx], certified[ny]
+            ax.add_patch(
+                matplotlib.patches.Rectangle(
+                    (x0, y0), x1 - x0, y1 - y0, fill=False, ec="tab:green", label="certified"
+                )
+            )
+            ax.legend(loc="best", fontsize=8)
         ax.set_title("dispersion space")
         fig.tight_layout()
         paths.append(folder / "failure_map.png")
