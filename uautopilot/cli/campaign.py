@@ -298,7 +298,8 @@ def run_campaign(
                 n_workers=n_workers,
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=None,
+                host="127.0.0.1",  # every socket on loopback (README, Security)
+                dashboard_address="127.0.0.1:0",  # its HTTP routes: any free port, no clash
                 silence_logs=logging.ERROR,
             )
         finally:
