@@ -114,8 +114,9 @@ REFUSED_AT_LOAD = {
     ),
 }
 # Loaded, refused when the flight starts: there is nothing to fly (a camera-only plan, a
-# fence-only plan), or PX4's feasibility check fails (uautopilot.mission.feasibility). Missions without a takeoff (the fixed-wing ones) climb vertically to their
-# first item first, as PX4 does.
+# fence-only plan), or PX4's feasibility check fails (uautopilot.mission.feasibility).
+# Missions without a takeoff (the fixed-wing ones) climb vertically to their first item
+# first, as PX4 does.
 REFUSED_AT_START = {
     "mavsdk_qgroundcontrol_sample_with_digicam_control.plan": (
         "the mission has no navigation item; add a MAV_CMD_NAV_TAKEOFF (22)"
