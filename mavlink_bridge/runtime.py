@@ -42,7 +42,7 @@ from mavlink_bridge.gcs.endpoint import DEFAULT_GCS_URLS, GroundStationEndpoint
 from mavlink_bridge.gcs.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
 from mavlink_bridge.gcs.mission_protocol import MissionProtocol
 from mavlink_bridge.gcs.modes import FlightMode
-from mavlink_bridge.gcs.offboard import OffboardReceiver
+from mavlink_bridge.gcs.offboard import OffboardLimits, OffboardReceiver
 from mavlink_bridge.gcs.parameters import (
     DataLinkLossAction,
     ParameterTable,
@@ -365,6 +365,12 @@ class AutopilotRuntime:
         self.authority.gcs_sysids = (int(values["MAV_GCS_SYSID"]), int(values["MAV_GCS_SYSID_HI"]))
         self.signing.mode = SignMode(int(values["MAV_SIGN_MODE"]))
         self.commander.max_altitude_m = float(values["GF_MAX_VER_DIST"])
+        self.offboard.limits = OffboardLimits(
+            xy_speed_m_s=float(values["MPC_XY_VEL_MAX"]),
+            up_speed_m_s=float(values["MPC_Z_VEL_MAX_UP"]),
+            down_speed_m_s=float(values["MPC_Z_VEL_MAX_DN"]),
+            accel_m_s2=float(values["MPC_ACC_HOR"]),
+        )
         self.battery_levels = battery_levels(values)
         if self.battery is not None:
             capacity_ah = float(values["BAT1_CAPACITY"]) / 1000.0

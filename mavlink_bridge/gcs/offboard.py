@@ -39,6 +39,14 @@ with velocity and acceleration feed-forward):
     - yaw: the yaw if given (yaw_rate is then ignored); else a yaw rate integrates the yaw
       reference from the current yaw (kept within ``yaw_leash_rad``); else None (hold).
     - acceleration (with a position or velocity): feed-forward.
+
+Limits (``limits``, the runtime's MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP / _DN and MPC_ACC_HOR; None:
+none, the references as above): a position target is not handed to the controller as a step
+(a target 2 km away was flown at 16 m/s with MPC_XY_VEL_MAX 12) but approached by a reference
+that moves towards it at most at the speed limits (horizontal: the norm; vertical: up or down)
+and changes its velocity at most at MPC_ACC_HOR, braking to stop on the target (speed
+<= sqrt(2 a d) at distance d); its velocity is the feed-forward. Commanded velocities are
+clipped to the same speed limits.
 """
 
 from __future__ import annotations
@@ -57,6 +65,16 @@ from uautopilot.mission.model import HomePosition
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 COM_OF_LOSS_T_S = 1.0  # PX4's default offboard loss timeout
+
+
+@dataclass(frozen=True)
+class OffboardLimits:
+    """Speed and acceleration limits of the offboard reference (m/s, m/s^2)."""
+
+    xy_speed_m_s: float
+    up_speed_m_s: float
+    down_speed_m_s: float
+    accel_m_s2: float
 MAX_DISTANCE_M = 50_000.0  # horizontal distance of a target from home
 MAX_HEIGHT_M = 10_000.0  # |down| of a target
 
@@ -147,6 +165,8 @@ class OffboardReceiver:
         self.leash_m = float(leash_m)
         self.yaw_leash_rad = float(yaw_leash_rad)
         self._target: OffboardTarget | None = None
+        #: OffboardLimits (None: targets handed to the controller as they come)
+        self.limits: OffboardLimits | None = None
         self.accepted = 0
         self.rejected = 0
         self._last_text: dict[str, float] = {}
@@ -336,6 +356,7 @@ class OffboardReceiver:
         """Start a new offboard session (OFFBOARD entered): the next ``setpoint`` call
         initialises the integrated references from the vehicle's position and yaw."""
         self._ref = np.zeros(3)
+        self._ref_vel = np.zeros(3)  # the limited reference's velocity (with ``limits``)
         self._axis_kind: list[str | None] = [None, None, None]
         self._yaw_ref: float | None = None
         self._yaw_kind: str | None = None
@@ -354,10 +375,17 @@ class OffboardReceiver:
             raise InvalidInputError("offboard setpoint: give a finite yaw and a dt > 0")
         velocity = self._rotate(t.velocity, yaw_rad, t.body)
         acceleration = self._rotate(t.acceleration, yaw_rad, t.body)
+        lim = self.limits
+        if lim is not None:
+            velocity = self._clip_velocity(velocity, lim)
         for i in range(3):
             if t.position_ned[i] is not None:
                 kind = "position"
-                self._ref[i] = t.position_ned[i]
+                if lim is None:
+                    self._ref[i] = t.position_ned[i]
+                elif self._axis_kind[i] != kind:  # the limited reference starts here
+                    self._ref[i] = pos[i] if self._axis_kind[i] is None else self._ref[i]
+                    self._ref_vel[i] = 0.0
             elif velocity[i] is not None:
                 kind = "velocity"
                 if self._axis_kind[i] != kind:
@@ -369,6 +397,16 @@ class OffboardReceiver:
                 if self._axis_kind[i] != kind:
                     self._ref[i] = pos[i]
             self._axis_kind[i] = kind
+        if lim is not None and any(k is not None for k in t.position_ned):
+            before = self._ref_vel.copy()
+            velocity = self._approach(t.position_ned, velocity, lim, dt)
+            # the reference's own acceleration, fed forward (without it the cascade lagged and
+            # overshot the limit by 1.4 m/s at the end of the acceleration)
+            acceleration = tuple(
+                a if a is not None or t.position_ned[i] is None
+                else (self._ref_vel[i] - before[i]) / dt
+                for i, a in enumerate(acceleration)
+            )
         yaw_sp = self._yaw(t, float(yaw_rad), dt)
         any_vel = any(v is not None for v in velocity)
         any_acc = any(a is not None for a in acceleration)
@@ -378,6 +416,62 @@ class OffboardReceiver:
             acceleration_ned=np.array([a or 0.0 for a in acceleration]) if any_acc else None,
             yaw_rad=yaw_sp,
         )
+
+    def _approach(self, target: Axes, velocity: Axes, lim: OffboardLimits, dt: float) -> Axes:
+        """Move the reference of the position axes towards ``target`` within ``lim``; the
+        velocities to feed forward (the reference's on those axes)."""
+        ref, vel = self._ref, self._ref_vel
+        out = list(velocity)
+        a = lim.accel_m_s2
+        horizontal = [i for i in (0, 1) if target[i] is not None]
+        groups = [(horizontal, lim.xy_speed_m_s, lim.xy_speed_m_s)] if horizontal else []
+        if target[2] is not None:
+            groups.append(([2], lim.down_speed_m_s, lim.up_speed_m_s))
+        for axes, v_pos, v_neg in groups:
+            d = np.array([target[i] - ref[i] for i in axes])
+            v = np.array([vel[i] for i in axes])
+            dist = float(np.linalg.norm(d))
+            if dist < 1e-9 and float(np.linalg.norm(v)) < a * dt:
+                v_new = np.zeros(len(axes))
+                for i in axes:
+                    ref[i] = target[i]
+            else:
+                limit = v_pos if len(axes) == 2 or d[0] >= 0 else v_neg
+                # the fastest speed that still stops on the target braking at a, in steps of
+                # dt: v dt + v^2 / (2 a) = d
+                brake = -a * dt + math.sqrt((a * dt) ** 2 + 2.0 * a * dist)
+                speed = min(limit, brake)
+                v_want = d / dist * speed if dist > 0 else np.zeros(len(axes))
+                dv = v_want - v
+                n = float(np.linalg.norm(dv))
+                if n > a * dt:
+                    dv *= a * dt / n
+                v_new = v + dv
+                step = v_new * dt
+                if dist <= float(np.linalg.norm(step)) or (
+                    dist < 1e-6 and float(np.linalg.norm(v_new)) <= a * dt
+                ):  # arrives this step, slowly enough to stop within the limit
+                    v_new = np.zeros(len(axes))
+                    step = d
+                for k, i in enumerate(axes):
+                    ref[i] += step[k]
+            for k, i in enumerate(axes):
+                vel[i] = float(v_new[k])
+                out[i] = vel[i]
+        return tuple(out)
+
+    @staticmethod
+    def _clip_velocity(velocity: Axes, lim: OffboardLimits) -> Axes:
+        vn, ve, vd = velocity
+        if vn is not None or ve is not None:
+            h = math.hypot(vn or 0.0, ve or 0.0)
+            if h > lim.xy_speed_m_s:
+                k = lim.xy_speed_m_s / h
+                vn = None if vn is None else vn * k
+                ve = None if ve is None else ve * k
+        if vd is not None:
+            vd = min(lim.down_speed_m_s, max(-lim.up_speed_m_s, vd))
+        return (vn, ve, vd)
 
     @staticmethod
     def _rotate(values: Axes, yaw: float, body: bool) -> Axes:

@@ -243,3 +243,73 @@ def test_no_setpoint_no_reference(rx):
     rx.handle(local(2552), PEER, 0.0)
     with pytest.raises(InvalidInputError):
         rx.setpoint(np.array([NAN, 0.0, 0.0]), 0.0, 0.01)
+
+
+def _limited():
+    from mavlink_bridge.gcs.offboard import OffboardLimits
+
+    rx = OffboardReceiver(home=HOME)
+    rx.limits = OffboardLimits(
+        xy_speed_m_s=12.0, up_speed_m_s=3.0, down_speed_m_s=1.5, accel_m_s2=3.0
+    )
+    return rx
+
+
+def test_a_far_target_is_approached_within_the_speed_and_acceleration_limits():
+    """A target 2 km away was handed to the controller as a step and flown at 16 m/s with
+    MPC_XY_VEL_MAX 12: the reference now moves at <= 12 m/s, accelerates at <= 3 m/s^2 and
+    stops on the target."""
+    rx = _limited()
+    rx.handle(local(2552, pos=(2000.0, 0.0, -10.0), vel=(NAN,) * 3), PEER, 0.0)
+    dt = 0.004
+    refs, vels = [], []
+    for _ in range(round(200.0 / dt)):
+        sp = rx.setpoint(np.zeros(3), 0.0, dt)
+        refs.append(sp.position_ned.copy())
+        vels.append(sp.velocity_ned.copy())
+    refs, vels = np.array(refs), np.array(vels)
+    speeds_xy = np.hypot(vels[:, 0], vels[:, 1])
+    assert speeds_xy.max() == pytest.approx(12.0, abs=1e-9)
+    assert np.abs(vels[:, 2]).max() <= 3.0 + 1e-9  # climbing to 10 m: up limit
+    accel = np.linalg.norm(np.diff(vels, axis=0), axis=1) / dt
+    assert accel.max() <= 3.0 * 1.0001 * math.sqrt(2)  # each group within a, two groups
+    # the reference moves with its velocity, except in the step it lands on the target
+    # (of each group: horizontal and vertical)
+    moved = np.abs(np.diff(refs, axis=0) / dt - vels[1:]).max(axis=1)
+    assert (moved > 1e-6).sum() <= 2
+    np.testing.assert_allclose(refs[-1], [2000.0, 0.0, -10.0], atol=1e-9)
+    np.testing.assert_allclose(vels[-1], 0.0, atol=1e-9)
+
+
+def test_commanded_velocities_are_clipped_to_the_limits():
+    rx = _limited()
+    rx.handle(local(2503, vel=(20.0, 0.0, 5.0)), PEER, 0.0)
+    sp = rx.setpoint(np.zeros(3), 0.0, 0.004)
+    np.testing.assert_allclose(sp.velocity_ned, [12.0, 0.0, 1.5])
+
+
+def test_the_vehicle_flies_a_far_offboard_target_within_mpc_xy_vel_max():
+    """The whole loop in process (receiver -> guidance -> cascade -> plant): a target 2 km away
+    is cruised at MPC_XY_VEL_MAX (12 m/s; 16 m/s before). The cascade overshoots the end of the
+    reference's acceleration by ~1.3 m/s for about a second (no jerk limit: issue 13)."""
+    from sim.quadrotor import QuadrotorSim
+    from uautopilot.vehicles.quadrotor.stack import QuadrotorStack
+
+    dt = 0.004
+    stack = QuadrotorStack(HOME, dt)
+    plant = QuadrotorSim(stack.params, substeps=4, ground_z_m=0.0)
+    rx = _limited()
+    x = np.zeros(12)
+    stack.step(x, dt)
+    g = stack.guidance
+    g.set_armed(True)
+    assert g.request_offboard()[0]
+    rx.handle(local(2552, pos=(2000.0, 0.0, -10.0), vel=(NAN,) * 3), PEER, 0.0)
+    speeds = []
+    for _ in range(round(60.0 / dt)):
+        u, _ = stack.step(x, dt, rx.setpoint)
+        x = plant.step(x, u, dt)
+        speeds.append(math.hypot(x[3], x[4]))
+    cruise = np.array(speeds[round(10.0 / dt) :])
+    assert np.abs(cruise - 12.0).max() < 0.05, (cruise.min(), cruise.max())
+    assert max(speeds) < 13.5, max(speeds)

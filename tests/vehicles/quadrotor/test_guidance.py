@@ -552,6 +552,34 @@ def test_a_new_upload_in_flight_keeps_flying_the_old_mission_without_reporting_i
     np.testing.assert_allclose(sim.x[0:3], [-5.0, 0.0, 0.0], atol=1e-6)
 
 
+def test_a_mission_cleared_in_flight_stops_and_holds_where_it_is():
+    """MISSION_CLEAR_ALL in flight: PX4 stops the mission; it was flown to its end here
+    (3 waypoints, 41 s) while a download showed 0 items."""
+    route = mission((TAKEOFF, None, None, 4.0), (WP, 20.0, 0.0, 4.0), (WP, 20.0, 20.0, 4.0))
+    sim = Sim(NavigatorParams(cruise_speed_m_s=3.0))
+    sim.step()
+    sim.g.set_mission(route)
+    sim.g.set_armed(True)
+    sim.g.start_mission()
+    sim.run(30.0, lambda o: o.mission_seq == 2)
+    for _ in range(round(2.0 / DT)):  # on the way to item 2
+        sim.step()
+    where = sim.x[0:3].copy()
+    sim.g.set_mission(None)
+    start = len(sim.outputs)
+    for _ in range(round(10.0 / DT)):
+        sim.step()
+    events = sim.events(start)
+    assert ModeChanged(GuidanceMode.HOLD, "mission cleared in flight: HOLD") in events
+    assert not [ev for ev in events if isinstance(ev, ItemReached)]
+    out = sim.outputs[-1]
+    assert out.mode is GuidanceMode.HOLD and out.mission_seq is None and out.armed
+    # it braked and holds near where it was cleared (at 3 m/s, within a few metres), not at
+    # item 2 (20 m north) or the last item
+    assert np.linalg.norm(sim.x[0:2] - where[0:2]) < 4.0
+    assert sim.x[0] < 19.0
+
+
 def test_mission_selected_on_the_ground_disarmed_waits_for_arming():
     sim = Sim()
     sim.step()

@@ -345,6 +345,13 @@ class Guidance:
         self._mission_complete = False
         if self._nav_kind is not _NavKind.MISSION:
             return
+        if self._nav.flying and self._mission is None:
+            # cleared in flight (MISSION_CLEAR_ALL): stop flying it and hold here, as PX4 does;
+            # it was flown to its end although a download showed 0 items
+            self._drop_nav()
+            self._hold = _hold_setpoint(self._state) if self._state is not None else None
+            self._change_mode(GuidanceMode.HOLD, "mission cleared in flight: HOLD")
+            return
         if self._nav.flying:
             self._superseded = True
             return
