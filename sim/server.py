@@ -696,6 +696,16 @@ def _ignore(signum, frame) -> None:
     pass
 
 
+def _say(text: str) -> None:
+    """Print to stderr; the first stop signal arriving while it prints (the autopilot gone and
+    `uautopilot sitl` ending everything at once) is taken and the text printed whole, instead
+    of a traceback (found by bench/bench_multi.py with 8 vehicles)."""
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (_Stopped, KeyboardInterrupt):  # later signals are ignored by now
+        print(text, file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """``uautopilot sim``: serve the quadrotor until --duration or until the autopilot leaves.
 
@@ -752,13 +762,16 @@ def main(argv: list[str] | None = None) -> int:
             server.run()
             status = 0
         except AutopilotLinkError as exc:
-            print(f"uautopilot sim: {exc}", file=sys.stderr)
+            _say(f"uautopilot sim: {exc}")
             status = 1
         except _Stopped:
             status = 0
         except KeyboardInterrupt:
-            print("uautopilot sim: interrupted (Ctrl-C)", file=sys.stderr)
+            _say("uautopilot sim: interrupted (Ctrl-C)")
             status = 130
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGTERM, signal.SIGINT):  # the run is over: a stop changes
+                signal.signal(sig, _ignore)  # nothing now (the record, the last line)
         if args.record:
             rec = server.record
             np.savez(
