@@ -42,10 +42,9 @@ __all__ = ["Link", "LinkClosed", "LinkError", "LossModel", "Received"]
 _STREAM_CHUNK = 65536
 #: a recv() call reads at most this much from a TCP socket (so one call cannot starve the loop).
 _STREAM_BYTES_PER_RECV = 4 * _STREAM_CHUNK
-#: a recv() call reads at most this many UDP datagrams (a flood of 8-frame datagrams cost the
-#: vehicle's loop up to ~0.3 s a step at 256; at 32 the heartbeat gap under the fuzz benchmark
-#: stays at ~1.05 s; ground stations send tens a second)
-_DATAGRAMS_PER_RECV = 32
+#: a recv() call reads at most this many UDP datagrams by default (``datagrams_per_recv``; the
+#: vehicle's ground-station links take 32, see GroundStationEndpoint)
+_DATAGRAMS_PER_RECV = 256
 #: udpin remembers this many peers (the most recently heard ones).
 MAX_UDP_PEERS = 16
 _SOCKET_BUFFER = 1 << 20
@@ -284,6 +283,7 @@ class Link:
         send_timeout_s: float,
         signing: Signing | None,
         link_id: int,
+        datagrams_per_recv: int = _DATAGRAMS_PER_RECV,
     ):
         """Private: use Link.open."""
         self.url = url
@@ -292,6 +292,7 @@ class Link:
         self.trusted = url.trusted
         self.signing = signing
         self.link_id = link_id
+        self._datagrams_per_recv = int(datagrams_per_recv)
         self.stats = LinkStats()
         self._tlog = tlog
         self._loss = loss
@@ -322,11 +323,14 @@ class Link:
         send_timeout_s: float = 2.0,
         signing: Signing | None = None,
         link_id: int = 0,
+        datagrams_per_recv: int = _DATAGRAMS_PER_RECV,
     ) -> Link:
         """Open a link (see the class docstring for the URL forms).
 
         ``signing`` (shared by the links of one vehicle): check every frame received and sign
         every frame sent while it is active; ``link_id`` (0..255) goes into our signatures.
+        ``datagrams_per_recv``: the most UDP datagrams one ``recv`` reads (a bound on the work
+        a flood can put into one call; the rest waits in the socket buffer).
 
         ``system_id``/``component_id`` (0..255) go into every frame sent. ``tlog`` receives every
         frame sent and received (the caller owns and closes it). ``loss`` drops frames both
@@ -356,6 +360,7 @@ class Link:
             send_timeout_s=send_timeout_s,
             signing=signing,
             link_id=link_id,
+            datagrams_per_recv=datagrams_per_recv,
         )
         if parsed.kind in ("udpin", "udpout"):
             link._open_udp()
@@ -654,7 +659,7 @@ class Link:
         tlog = self._tlog
         udpin = self.kind == "udpin"
         signing = self.signing
-        for _ in range(_DATAGRAMS_PER_RECV):
+        for _ in range(self._datagrams_per_recv):
             try:
                 data, addr = sock.recvfrom(65535)
             except BlockingIOError:

@@ -44,6 +44,10 @@ from mavlink_bridge.signing import Signing
 DEFAULT_GCS_URLS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
 #: wall time between two looks at the ground-station sockets (lockstep runs ~20 steps a ms)
 RECEIVE_INTERVAL_S = 0.001
+#: UDP datagrams a ground-station link reads per poll: a flood of 8-frame datagrams cost the
+#: vehicle's loop up to ~0.3 s a step at 256; at 32 the heartbeat gap under the fuzz benchmark
+#: stays at ~1.05 s (ground stations send tens a second; the kernel drops a flood's excess)
+DATAGRAMS_PER_POLL = 32
 #: wall time between two saves of the signing timestamp to the key file
 SIGNING_SAVE_INTERVAL_S = 10.0
 
@@ -116,6 +120,7 @@ class GroundStationEndpoint:
                         name=f"ground-station link {url}",
                         signing=signing,
                         link_id=index,
+                        datagrams_per_recv=DATAGRAMS_PER_POLL,
                     )
                 )
         except LinkError:
