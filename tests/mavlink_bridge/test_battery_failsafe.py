@@ -1,7 +1,7 @@
 """A long hover over MAVLink ends in the low-battery action (PX4's COM_LOW_BAT_ACT 3: return
 at BAT_CRIT_THR, land at BAT_EMERGEN_THR), told by STATUSTEXT and BATTERY_STATUS: the
 simulator as a process running as fast as lockstep goes, the runtime in a thread, a 100 mAh
-pack so that the hover drains it in ~25 simulated seconds."""
+pack (set over MAVLink) a quarter full, so that the hover drains it in seconds."""
 
 from __future__ import annotations
 
@@ -39,6 +39,7 @@ def test_a_long_hover_returns_then_lands_on_a_draining_battery(tmp_path):
             while rt.battery.params.capacity_ah != 0.1:
                 assert time.monotonic() < deadline, "BAT1_CAPACITY was not set"
                 gs.wait_heartbeat(1.0)
+            rt.battery.soc = 0.25  # a quarter full: the whole descent takes ~10 simulated s
             gs.upload(HOVER_FOREVER)
             gs.arm()
             gs.start_mission()
@@ -64,7 +65,7 @@ def test_a_long_hover_returns_then_lands_on_a_draining_battery(tmp_path):
             assert FlightMode.LAND in modes[i_rtl:], modes
             assert not rt.commander.armed and rt.guidance.is_landed()
             remaining = [m.battery_remaining for m in statuses]
-            assert remaining[0] > 90 and remaining[-1] <= 5
+            assert remaining[0] > 15 and remaining[-1] <= 5
             assert remaining == sorted(remaining, reverse=True)
             flying = [m for m in statuses if m.current_battery > 1000]  # > 10 A: hovering
             assert flying and all(m.voltages[0] < 12_600 for m in flying)
