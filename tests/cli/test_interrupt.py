@@ -190,9 +190,16 @@ def test_sim_and_run_by_hand_ctrl_c_then_sigterm_no_traceback(tmp_path):
     text = {n: (tmp_path / n).read_text() for n in files}
     for name, t in text.items():
         assert not any(x in t for x in NO_TRACE), f"{name}: {t}"
-    assert codes == [130, 130], text
-    assert "uautopilot sim: interrupted" in text["sim.err"]
-    assert "uautopilot run: interrupted" in text["ap.err"]
+    # the first signal a process takes decides its status and later ones are ignored; the two
+    # arrive within microseconds, and under a loaded CI the simulator has been seen to take the
+    # SIGTERM first (exit 0, "asked to stop"), so either is right, each with its own words
+    sim_code, ap_code = codes
+    assert sim_code in (130, 0) and ap_code in (130, 0), (codes, text)
+    for code, err, name in ((sim_code, text["sim.err"], "sim"), (ap_code, text["ap.err"], "run")):
+        if code == 130:
+            assert f"uautopilot {name}: interrupted" in err, (name, err)
+        else:
+            assert f"uautopilot {name}: interrupted" not in err, (name, err)
     for wall, factor in re.findall(r"in ([\d.]+) s wall: ([\d.]+)x real time", text["sim.out"]):
         assert float(wall) > 0.1 and float(factor) < 1000.0, text["sim.out"]
 
