@@ -22,6 +22,7 @@ from tests.support.common import MISSIONS, REPO
 
 BOX = str(MISSIONS / "box_20m.plan")
 HOVER = str(MISSIONS / "takeoff_hover_land.waypoints")
+SURVEY = str(MISSIONS / "survey_multi_alt.waypoints")
 UAUTOPILOT = [sys.executable, "-m", "uautopilot"]
 
 
@@ -59,9 +60,11 @@ def _on_a_terminal(argv: list[str], limit_s: float) -> tuple[int, str]:
 
 
 def test_fly_on_a_terminal_shows_sim_time_items_and_real_time_factor():
-    code, out = _on_a_terminal([*UAUTOPILOT, "fly", BOX], 120.0)
+    # a flight of ~138 simulated s (the box's 60 s can end within the bar's 2 s delay on a
+    # quiet machine: no bar, rightly)
+    code, out = _on_a_terminal([*UAUTOPILOT, "fly", SURVEY], 120.0)
     assert code == 0, out
-    assert "fly: " in out and "/8 items" in out  # the bar's label and item count
+    assert "fly: " in out and "/11 items" in out  # the bar's label and item count
     assert "sim time" in out and "x real time" in out
     # then the bar is wiped and the summary starts on a clean line (the bar drawn inside
     # tqdm's own delay was never wiped: "...3.1x real timemission completed")
