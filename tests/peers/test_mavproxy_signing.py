@@ -6,6 +6,7 @@ signing (``signing disable``, its side only) its commands are refused and report
 from __future__ import annotations
 
 import hashlib
+import re
 import stat
 
 import pytest
@@ -56,7 +57,12 @@ def test_signing_setup_then_signed_commands_then_unsigned_ones_refused(tmp_path)
             mp.expect(r"refused \d+ frames: \d+ unsigned", 10.0)
             mp.send("status HEARTBEAT")  # a later line: everything before it has been read
             mp.expect(r"HEARTBEAT", 5.0)
-            assert "ARMED" not in [line.strip() for line in mp.lines[seen:]]
+            # MAVProxy may print the first arm's ARMED late; after the DISARMED that followed
+            # it, nothing may arm again
+            lines = [line.strip() for line in mp.lines]
+            disarmed = [i for i, line in enumerate(lines) if "DISARMED" in line]
+            after = lines[disarmed[-1] + 1 :] if disarmed else lines[seen:]
+            assert not [x for x in after if re.search(r"(^|> )ARMED$", x)], after
             assert not any("ARM_DISARM: ACCEPTED" in line for line in mp.lines[seen:])
             procs.check_running()
         finally:
