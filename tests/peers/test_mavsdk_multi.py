@@ -16,33 +16,16 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.telemetry import LandedState, TelemetryAsync
 
+from tests.peers.test_mavsdk import _waypoint
 from tests.support.sitl_processes import Processes
-from uautopilot.mission.model import DEFAULT_HOME, ned_to_geodetic
 
 pytestmark = pytest.mark.slow
 N = 3
 ALT_M = 5.0
-_NAN = math.nan
 
 
 def _item(north_m: float, action=MissionItem.VehicleAction.NONE) -> MissionItem:
-    lat, lon, _ = ned_to_geodetic(north_m, 0.0, -ALT_M, DEFAULT_HOME)
-    return MissionItem(
-        latitude_deg=lat,
-        longitude_deg=lon,
-        relative_altitude_m=ALT_M,
-        speed_m_s=_NAN,
-        is_fly_through=False,
-        gimbal_pitch_deg=_NAN,
-        gimbal_yaw_deg=_NAN,
-        camera_action=MissionItem.CameraAction.NONE,
-        loiter_time_s=_NAN,
-        camera_photo_interval_s=1.0,
-        acceptance_radius_m=1.0,
-        yaw_deg=_NAN,
-        camera_photo_distance_m=_NAN,
-        vehicle_action=action,
-    )
+    return _waypoint(north_m, 0.0, ALT_M, action=action)
 
 
 async def _fly(i: int, procs: Processes) -> tuple[float, float]:

@@ -39,6 +39,7 @@ from uautopilot.campaign.dispersions import (
     parse_campaign_toml,
     parse_distribution,
 )
+from uautopilot.cli.main import _positive  # one parser of positive numbers
 from uautopilot.errors import InvalidInputError, UAutopilotError
 
 #: the summary fields kept as columns (the ones that are numbers, flags or text)
@@ -423,16 +424,6 @@ def _positive_int(text: str) -> int:
         value = 0
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: give a whole number >= 1")
-    return value
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: give a number > 0")
     return value
 
 
