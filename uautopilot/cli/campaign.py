@@ -39,7 +39,8 @@ from uautopilot.campaign.dispersions import (
     parse_campaign_toml,
     parse_distribution,
 )
-from uautopilot.cli.main import _positive  # one parser of positive numbers
+from uautopilot.cli.arguments import positive as _positive
+from uautopilot.cli.arguments import positive_int as _positive_int
 from uautopilot.errors import InvalidInputError, UAutopilotError
 
 #: the summary fields kept as columns (the ones that are numbers, flags or text)
@@ -415,16 +416,6 @@ def run_dispersion_from_results(path: str | Path, run: int) -> tuple[RunDispersi
 
 
 # --- the command ------------------------------------------------------------------------------
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number >= 1")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
+from uautopilot.cli.arguments import non_negative as _non_negative
+from uautopilot.cli.arguments import positive as _positive
+from uautopilot.cli.arguments import vector3 as _vector3
 from uautopilot.vehicles import registry
 
 
@@ -21,41 +23,6 @@ def _cmd_thesis(args: argparse.Namespace) -> int:
     rows = collect_rows()
     print(format_table(rows))
     return 0 if all(r.ok for r in rows) else 1
-
-
-def _vector3(axes: str, example: str):
-    """An argparse type: three finite numbers, its hint naming ``axes`` (e.g. "N,E,D")."""
-
-    def vector3(text: str) -> tuple[float, float, float]:
-        try:
-            parts = tuple(float(v) for v in text.split(","))
-        except ValueError:
-            parts = ()
-        if len(parts) != 3 or not all(math.isfinite(v) for v in parts):
-            raise argparse.ArgumentTypeError(f"{text!r}: give three numbers {axes}, e.g. {example}")
-        return parts
-
-    return vector3
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: give a number > 0")
-    return value
-
-
-def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: give a number >= 0 (m/s)")
-    return value
 
 
 def _print_summary(summary, as_json: bool) -> None:
