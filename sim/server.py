@@ -35,9 +35,7 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,6 +49,7 @@ from mavlink_bridge.hil.messages import GPS_RATE_HZ, encode_state_messages, is_a
 from mavlink_bridge.hil.quadrotor import decode_actuators
 from mavlink_bridge.link import Link, LinkClosed, LinkError
 from sim.quadrotor import QuadrotorSim
+from uautopilot.cli.stopping import Stopped, ignore_from_now, stop_on_first_signal
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import DEFAULT_HOME, HomePosition, parse_home
 from uautopilot.validate import argparse_type
@@ -679,30 +678,13 @@ def _serve_f16(args: argparse.Namespace, physics_hz: float, substeps: int) -> Si
 PLANTS = {"quadrotor": _serve_quadrotor, "f16": _serve_f16}
 
 
-class _Stopped(Exception):
-    """SIGTERM: asked to stop (by `uautopilot sitl` at the end of a flight)."""
-
-
-def _stop_once(signum, frame) -> None:
-    """The first SIGTERM or SIGINT stops the server; any later one is ignored, so that the
-    record is written and the last line printed without a traceback (a terminal's Ctrl-C and
-    the SIGTERM of `uautopilot sitl` come within milliseconds of each other)."""
-    for sig in (signal.SIGTERM, signal.SIGINT):  # a handler, not SIG_IGN: one already
-        signal.signal(sig, _ignore)  # pending would raise "ignored due to race condition"
-    raise KeyboardInterrupt if signum == signal.SIGINT else _Stopped
-
-
-def _ignore(signum, frame) -> None:
-    pass
-
-
 def _say(text: str) -> None:
     """Print to stderr; the first stop signal arriving while it prints (the autopilot gone and
     `uautopilot sitl` ending everything at once) is taken and the text printed whole, instead
     of a traceback (found by bench/bench_multi.py with 8 vehicles)."""
     try:
         print(text, file=sys.stderr, flush=True)
-    except (_Stopped, KeyboardInterrupt):  # later signals are ignored by now
+    except (Stopped, KeyboardInterrupt):  # later signals are ignored by now
         print(text, file=sys.stderr, flush=True)
 
 
@@ -713,10 +695,14 @@ def main(argv: list[str] | None = None) -> int:
     answering or closed the link (the message names it), 2 on bad options, 130 on Ctrl-C.
     """
     args = build_parser().parse_args(argv)
-    if threading.current_thread() is threading.main_thread():  # stop cleanly, write --record
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            if signal.getsignal(sig) is not signal.SIG_IGN:  # `sitl` starts it ignoring SIGINT
-                signal.signal(sig, _stop_once)
+    stop_on_first_signal()
+    try:
+        return _main(args)
+    finally:
+        ignore_from_now()  # before the interpreter's teardown resets the handlers to SIG_DFL
+
+
+def _main(args: argparse.Namespace) -> int:
     if args.record and not Path(args.record).absolute().parent.is_dir():  # before serving
         folder = Path(args.record).absolute().parent
         print(
@@ -749,7 +735,7 @@ def main(argv: list[str] | None = None) -> int:
     except (InvalidInputError, LinkError) as exc:
         print(f"uautopilot sim: {exc}", file=sys.stderr)
         return 2
-    except _Stopped:  # while the plant was built (the F-16 trims for a second or two)
+    except Stopped:  # while the plant was built (the F-16 trims for a second or two)
         return 0
     except KeyboardInterrupt:
         print("uautopilot sim: interrupted (Ctrl-C)", file=sys.stderr)
@@ -764,14 +750,12 @@ def main(argv: list[str] | None = None) -> int:
         except AutopilotLinkError as exc:
             _say(f"uautopilot sim: {exc}")
             status = 1
-        except _Stopped:
+        except Stopped:
             status = 0
         except KeyboardInterrupt:
             _say("uautopilot sim: interrupted (Ctrl-C)")
             status = 130
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGTERM, signal.SIGINT):  # the run is over: a stop changes
-                signal.signal(sig, _ignore)  # nothing now (the record, the last line)
+        ignore_from_now()  # the run is over: a stop changes nothing now (record, last line)
         if args.record:
             rec = server.record
             np.savez(

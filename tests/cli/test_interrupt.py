@@ -23,7 +23,7 @@ from tests.support.sitl_processes import free_udp_port
 from uautopilot.cli.sitl import free_port
 
 UAUTOPILOT = [sys.executable, "-m", "uautopilot"]
-NO_TRACE = ("Traceback", "KeyboardInterrupt", "_Stopped")
+NO_TRACE = ("Traceback", "KeyboardInterrupt", "Stopped", "race condition")
 
 
 def _long_hover(tmp_path) -> str:
@@ -193,15 +193,11 @@ def test_sim_and_run_by_hand_ctrl_c_then_sigterm_no_traceback(tmp_path):
     # the first signal a process takes decides its status and later ones are ignored; the two
     # arrive within microseconds, and under a loaded CI the simulator has been seen to take the
     # SIGTERM first (exit 0, "asked to stop"), so either is right, each with its own words
-    # Known race, to fix: a second signal arriving during the interpreter's teardown (after
-    # the process's one stop line) meets the default action, -15; it is accepted only after
-    # the stop line was printed.
+    # (a second signal during the interpreter's teardown once met the default action, -15:
+    # tests/cli/test_stopping.py holds that fixed)
     sim_code, ap_code = codes
-    assert sim_code in (130, 0, -15) and ap_code in (130, 0, -15), (codes, text)
+    assert sim_code in (130, 0) and ap_code in (130, 0), (codes, text)
     for code, err, name in ((sim_code, text["sim.err"], "sim"), (ap_code, text["ap.err"], "run")):
-        if code == -15:
-            assert text["sim.out" if name == "sim" else "ap.out"], (name, text)
-            continue
         if code == 130:
             assert f"uautopilot {name}: interrupted" in err, (name, err)
         else:

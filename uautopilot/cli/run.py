@@ -9,9 +9,7 @@ adds the controller-internals recorder (``mavlink_bridge.dashboard``) as an obse
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 
 from mavlink_bridge.gcs.authority import DEFAULT_GCS_SYSIDS, AuthorityConfig, parse_sysid_range
 from mavlink_bridge.gcs.endpoint import DEFAULT_GCS_URLS
@@ -20,6 +18,7 @@ from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
 from mavlink_bridge.signing import DEFAULT_ALLOW_UNSIGNED, SignMode
 from mavlink_bridge.sim_link import SimulatorLinkError
 from uautopilot.cli.paths import check_output
+from uautopilot.cli.stopping import Stopped, ignore_from_now, stop_on_first_signal
 from uautopilot.errors import UAutopilotError
 from uautopilot.mission.model import DEFAULT_HOME, parse_home
 from uautopilot.validate import argparse_type
@@ -198,31 +197,18 @@ def _security_line(runtime: AutopilotRuntime) -> str:
     return f"ground stations: {links}; system ids {lo}-{hi}; {sign}"
 
 
-class _Stopped(Exception):
-    """SIGTERM: the process was asked to stop (by `uautopilot sitl` at the end of a flight)."""
-
-
-def _stop_once(signum, frame) -> None:
-    """The first SIGTERM or SIGINT stops the loop; any later one is ignored, so that the
-    cleanup (writing --record and --tlog) runs to its end without a traceback (a terminal's
-    Ctrl-C and the SIGTERM of `uautopilot sitl` come within milliseconds of each other)."""
-    for sig in (signal.SIGTERM, signal.SIGINT):  # a handler, not SIG_IGN: one already
-        signal.signal(sig, _ignore)  # pending would raise "ignored due to race condition"
-    raise KeyboardInterrupt if signum == signal.SIGINT else _Stopped
-
-
-def _ignore(signum, frame) -> None:
-    pass
-
-
 def main(argv: list[str] | None = None) -> int:
     """``uautopilot run``: 0 at --duration or SIGTERM, 1 when the simulator stops or closes,
     2 bad input, 130 on Ctrl-C."""
     args = build_parser().parse_args(argv)
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            if signal.getsignal(sig) is not signal.SIG_IGN:  # `sitl` starts it ignoring SIGINT
-                signal.signal(sig, _stop_once)
+    stop_on_first_signal()
+    try:
+        return _main(args)
+    finally:
+        ignore_from_now()  # before the interpreter's teardown resets the handlers to SIG_DFL
+
+
+def _main(args: argparse.Namespace) -> int:
     try:  # before connecting: a flight must not end in a traceback for a missing folder
         for option, path in (("--record", args.record), ("--rrd", args.rrd), ("--tlog", args.tlog)):
             if path:
@@ -246,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
             status = 1
         finally:
             runtime.close()
-    except _Stopped:
+    except Stopped:
         status = 0
     except KeyboardInterrupt:
         print("uautopilot run: interrupted (Ctrl-C)", file=sys.stderr)
