@@ -66,6 +66,14 @@ def test_output_paths_are_checked_before_the_flight(argv, option, tmp_path, caps
     assert option in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("run", ["0", "3"])
+def test_run_without_from_campaign_is_an_error_naming_both(run, capsys, no_flight):
+    # `fly MISSION --run 3` flew the nominal mission and said nothing of the --run
+    assert main(["fly", BOX, "--run", run]) == 2
+    err = capsys.readouterr().err
+    assert f"--run {run}" in err and "--from-campaign" in err and "Traceback" not in err
+
+
 def test_dashboard_save_into_a_missing_folder_is_refused(tmp_path, capsys):
     tlog = tmp_path / "x.tlog"
     tlog.write_bytes(b"")

@@ -96,6 +96,11 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     from uautopilot.errors import UAutopilotError
 
     try:  # before the flight: a bad path must not cost the flight
+        if args.run is not None and not args.from_campaign:
+            raise UAutopilotError(
+                f"--run {args.run} names a run of a campaign: give the campaign's results with "
+                "--from-campaign FILE.parquet as well"
+            )
         if args.vehicle == "f16":
             for option, value in (("--trajectory", args.trajectory), ("--rrd", args.rrd)):
                 if value:
@@ -144,7 +149,8 @@ def _cmd_fly_quadrotor(args: argparse.Namespace) -> int:
         if args.from_campaign:  # run K of a campaign: its plant, weather, noise and rates
             from uautopilot.cli.campaign import flight_config, run_dispersion_from_results
 
-            dispersion, options = run_dispersion_from_results(args.from_campaign, args.run)
+            run = 0 if args.run is None else args.run
+            dispersion, options = run_dispersion_from_results(args.from_campaign, run)
             config = flight_config(dispersion, options)
         progress = Progress("fly", len(mission.items), show=progress_wanted(args.json))
         observers = [FlyObserver(progress)]
@@ -370,7 +376,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE.parquet",
         help="re-fly run --run K of a campaign (its dispersion replaces --wind ... --seed)",
     )
-    fly.add_argument("--run", type=int, default=0, metavar="K", help="the campaign's run (0)")
+    fly.add_argument(
+        "--run",
+        type=int,
+        default=None,
+        metavar="K",
+        help="with --from-campaign: the campaign's run to re-fly (0)",
+    )
     fly.set_defaults(func=_cmd_fly)
 
     sub.add_parser(
