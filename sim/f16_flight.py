@@ -115,6 +115,7 @@ class F16FlightSummary:
     fuel_start_kg: float
     fuel_end_kg: float
     fuel_planned_kg: float
+    jumps: tuple = ()  # (DO_JUMP / DO_JUMP_TAG seq, times taken), as FlightSummary's
 
     def as_dict(self) -> dict:
         out = asdict(self)
@@ -288,6 +289,7 @@ def fly_f16_mission(
         fuel_start_kg=float(sim.initial_state()[S.FUEL]),
         fuel_end_kg=float(st[-1, S.FUEL]),
         fuel_planned_kg=plan.fuel_needed_kg,
+        jumps=tuple(sorted(nav.jumps.items())),
     )
     return F16FlightResult(
         summary=summary,

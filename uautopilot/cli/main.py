@@ -40,6 +40,38 @@ def _print_summary(summary, as_json: bool) -> None:
     print(f"  max tilt               {summary.max_tilt_deg:.1f} deg")
     print(f"  motor saturation       {100 * summary.saturation_share:.2f} % of steps")
     print(f"  motor command range    {summary.u_min_v2:.1f} .. {summary.u_max_v2:.1f} V^2")
+    _print_photos(summary.photos)
+    _print_jumps(summary.jumps)
+    if summary.fence_shapes or summary.rally_points:
+        print(
+            f"  geofence / rally       {summary.fence_shapes} shape(s) / "
+            f"{summary.rally_points} point(s) (loaded, not enforced)"
+        )
+
+
+_PHOTOS_SHOWN = 3  # the first few; --json has them all
+
+
+def _print_photos(photos) -> None:
+    """The photos' count and where the first few would have been taken (none: no line)."""
+    if not photos:
+        return
+    print(f"  photos                 {len(photos)} (where a camera would have taken them)")
+    for ph in photos[:_PHOTOS_SHOWN]:
+        print(
+            f"    item {ph['seq']} at {ph['t_s']:.1f} s ({ph['trigger']}): "
+            f"{ph['lat_deg']:.7f}, {ph['lon_deg']:.7f}, {ph['alt_amsl_m']:.1f} m AMSL "
+            f"(N {ph['north_m']:.1f}, E {ph['east_m']:.1f}, D {ph['down_m']:.1f} m)"
+        )
+    if len(photos) > _PHOTOS_SHOWN:
+        print(f"    ... {len(photos) - _PHOTOS_SHOWN} more (all of them with --json)")
+
+
+def _print_jumps(jumps) -> None:
+    """The DO_JUMPs taken, "item 5 2x, item 9 1x" (none: no line)."""
+    if jumps:
+        taken = ", ".join(f"item {seq} {times}x" for seq, times in jumps)
+        print(f"  jumps taken            {taken}")
 
 
 def _cmd_fly_f16(args: argparse.Namespace) -> int:
@@ -88,6 +120,7 @@ def _print_f16_summary(s, as_json: bool) -> int:
         print(
             f"  flight time            {s.sim_time_s:.0f} s ({s.real_time_factor:.0f}x real time)"
         )
+        _print_jumps(s.jumps)
     return 0 if s.completed else 1
 
 
