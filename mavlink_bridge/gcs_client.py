@@ -221,6 +221,16 @@ class GroundStation:
     def arm(self) -> None:
         self.require(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, what="arm")
 
+    def change_speed(self, speed_m_s: float) -> None:
+        """MAV_CMD_DO_CHANGE_SPEED: ground speed (type 1) ``speed_m_s``, throttle unchanged."""
+        self.require(
+            mavlink.MAV_CMD_DO_CHANGE_SPEED,
+            1.0,
+            float(speed_m_s),
+            -1.0,
+            what=f"change the speed to {speed_m_s:g} m/s",
+        )
+
     def start_mission(self) -> None:
         mode = FlightMode.MISSION
         self.require(

@@ -58,6 +58,29 @@ def test_jump_orbit_spline_roi_and_camera_items_fly_the_same_over_mavlink():
     np.testing.assert_allclose(sim_states[:, :3], local.states[k0:, :3], rtol=0, atol=1e-6)
 
 
+def test_a_plans_hover_speed_is_flown_in_sitl_as_in_fly():
+    # the mission protocol has no hoverSpeed: `sitl` sends it (DO_CHANGE_SPEED) after the
+    # upload; it flew such a plan at the vehicle's own 2 m/s, `fly` at the plan's 4 m/s
+    items = (
+        MissionItem(1, REL, MavCmd.NAV_TAKEOFF, param4=NAN, x=NAN, y=NAN, z=5.0),
+        _at(2, MavCmd.NAV_WAYPOINT, 24.0, 0.0),
+        MissionItem(3, REL, MavCmd.NAV_LAND, param4=NAN, x=NAN, y=NAN, z=0.0),
+    )
+    mission = Mission(DEFAULT_HOME, items, hover_speed_m_s=4.0)
+    local = fly_mission(mission)
+    sitl = fly_sitl(mission, timeout_s=300)
+    assert local.summary.completed and sitl.summary.completed
+    k0 = int(np.argmax(local.commands.any(axis=1)))
+    j0 = int(np.argmax(sitl.sim_record["commands"].any(axis=1)))
+    n = len(local.states) - k0
+    sim_states = sitl.sim_record["states"][j0 + 1 : j0 + 1 + n]
+    assert len(sim_states) == n, "the SITL flight ended at another step than the in-process one"
+    np.testing.assert_allclose(sim_states[:, :3], local.states[k0:, :3], rtol=0, atol=1e-6)
+    for states in (local.states, sim_states):
+        horizontal = np.hypot(states[:, 3], states[:, 4])  # NED velocity, m/s
+        assert 3.8 <= horizontal.max() <= 4.5  # the plan's 4 m/s (its overshoot), not 2
+
+
 @pytest.mark.slow  # 177 s of flight: ~45 s of wall time in two processes
 def test_a_real_ardupilot_mission_flies_the_same_over_mavlink():
     """ArduPilot's DO_CHANGE_SPEED autotest mission (tests/data/missions): uploaded, flown in

@@ -14,6 +14,18 @@ station uploads (the autopilot checks the mission for the aircraft and may refus
 reason), arms (engages the autopilot) and starts the mission, and the flight ends
 ``orbit_after_s`` of wall time after the last item was reached (the aircraft orbits). The summary
 is ``sim.f16_flight``'s ``F16FlightSummary``, computed from the simulator's true states.
+
+A .plan's ``hoverSpeed`` is the quadrotor's horizontal speed for the mission in ``uautopilot
+fly`` (``Navigator``); the mission protocol has no field for it, so after the upload this ground
+station sends it as MAV_CMD_DO_CHANGE_SPEED (ground speed), and the SITL flight is the in-process
+one. QGroundControl itself keeps ``hoverSpeed`` as an offline-planning figure for its time
+estimates (``offlineEditingHoverSpeed``) and sends a speed only as a DO_CHANGE_SPEED item of the
+mission (its "Flight speed" setting). The F-16's ``cruiseSpeed`` is not sent: its autopilot
+takes speed changes only as mission items.
+
+Photos: the summary has none. The autopilot's navigator takes them (the mission's camera items
+are flown), but it sends no CAMERA_TRIGGER and MISSION_ITEM_REACHED carries no position, so they
+do not reach the ground station; ``uautopilot fly`` reports them.
 """
 
 from __future__ import annotations
@@ -292,6 +304,8 @@ def fly_sitl(
                 try:
                     _wait_heartbeat(gs, procs, 30.0)
                     gs.upload(mission)
+                    if not f16 and mission.hover_speed_m_s is not None:
+                        gs.change_speed(mission.hover_speed_m_s)  # what `fly` flies it at
                     gs.arm()
                     gs.start_mission()
                     limit = timeout_s if timeout_s is not None else 600.0
