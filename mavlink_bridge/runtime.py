@@ -24,6 +24,11 @@ commander's ``Vehicle``. ``uautopilot run`` (``uautopilot.cli.run``) is the comm
 
 Observers: ``observers`` are called after each step with ``(time_usec, state, command,
 guidance output, stack, dt)`` (the controller log of ``--rrd`` is one, built by the caller).
+
+Photos: each photo the mission's camera takes goes to the ground stations as CAMERA_TRIGGER and
+CAMERA_IMAGE_CAPTURED (``mavlink_bridge.gcs.camera``); the record file (``record_path``) also
+holds the last mission's photos, camera actions and jumps (``mission_record_arrays``), which
+``uautopilot sitl``'s summary reads.
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ import numpy as np
 
 from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.authority import Authority, AuthorityConfig
+from mavlink_bridge.gcs.camera import photo_messages
 from mavlink_bridge.gcs.commander import Commander
 from mavlink_bridge.gcs.endpoint import DEFAULT_GCS_URLS, GroundStationEndpoint
 from mavlink_bridge.gcs.failsafe import FailsafeAction, GcsFailsafe, GcsLinkLost, GcsLinkRegained
@@ -57,12 +63,14 @@ from mavlink_bridge.sim_link import SimulatorLink, SimulatorLinkError
 from mavlink_bridge.tlog import TlogWriter
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import DEFAULT_HOME, HomePosition
+from uautopilot.mission.payload import PayloadAction, PhotoRecord
 from uautopilot.vehicles.events import (
     CurrentItemChanged,
     ItemReached,
     MissionComplete,
     MissionState,
     ModeChanged,
+    PhotoTaken,
 )
 from uautopilot.vehicles.quadrotor.battery import Battery, BatteryLevel, BatteryLevels
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains
@@ -173,9 +181,7 @@ class AutopilotRuntime:
         )
         self.hil = CODECS[spec.name](cfg.home, params=cfg.controller_params)
         sid = cfg.system_id
-        self.missions = MissionProtocol(
-            home=cfg.home, validator=self.stack.validate, system_id=sid
-        )
+        self.missions = MissionProtocol(home=cfg.home, validator=self.stack.validate, system_id=sid)
         self.params = ParameterTable(
             default_specs(cfg.navigator, CascadeGains(dt=self.dt), cfg.authority), system_id=sid
         )
@@ -417,6 +423,8 @@ class AutopilotRuntime:
                 out += statustext(mavlink.MAV_SEVERITY_INFO, "mission complete")
             elif isinstance(ev, ModeChanged):
                 out += self.commander.notify_mode(FlightMode[ev.mode.name], ev.reason)
+            elif isinstance(ev, PhotoTaken):  # PX4's camera_trigger and camera_feedback
+                out += photo_messages(ev, self.config.home, self._time_usec)
         if not g.armed and self.commander.armed:
             out += self.commander.notify_armed(False, "landed: disarmed")
         return out
@@ -480,6 +488,7 @@ class AutopilotRuntime:
                 **{k: np.array(v) for k, v in r.items()},
                 reached=np.array(self.reached, dtype=int),
                 reached_usec=np.array(self.reached_usec, dtype=np.int64),
+                **mission_record_arrays(getattr(self.guidance, "mission_record", None)),
             )
         for observer in self._observers:
             if hasattr(observer, "close"):
@@ -488,3 +497,58 @@ class AutopilotRuntime:
         self.endpoint.close()
         if self._tlog is not None:
             self._tlog.close()
+
+
+def mission_record_arrays(record) -> dict:
+    """The photos, actions and jumps of a ``NavigatorRecord`` (None: none) as the record file's
+    arrays: photo_seq, photo_t_s, photo_ned (K, 3), photo_trigger, photo_gimbal_deg (K, 2: pitch,
+    yaw; NaN: none given), action_seq, action_t_s, action_text, jumps (J, 2: seq, times)."""
+    photos = () if record is None else record.photos
+    actions = () if record is None else record.actions
+    jumps = {} if record is None else record.jumps
+
+    def deg(value):
+        return np.nan if value is None else value
+
+    return {
+        "photo_seq": np.array([p.seq for p in photos], dtype=int),
+        "photo_t_s": np.array([p.t_s for p in photos], dtype=float),
+        "photo_ned": np.array([(p.north_m, p.east_m, p.down_m) for p in photos]).reshape(-1, 3),
+        "photo_trigger": np.array([p.trigger for p in photos], dtype=str),
+        "photo_gimbal_deg": np.array(
+            [(deg(p.gimbal_pitch_deg), deg(p.gimbal_yaw_deg)) for p in photos]
+        ).reshape(-1, 2),
+        "action_seq": np.array([a.seq for a in actions], dtype=int),
+        "action_t_s": np.array([a.t_s for a in actions], dtype=float),
+        "action_text": np.array([a.text for a in actions], dtype=str),
+        "jumps": np.array(sorted(jumps.items()), dtype=int).reshape(-1, 2),
+    }
+
+
+def mission_record_from_arrays(arrays):
+    """(photos, actions, jumps) as ``mission_record_arrays`` wrote them (none in a record file
+    without them): PhotoRecord and PayloadAction tuples, {seq: times taken}."""
+    if "photo_seq" not in arrays:
+        return (), (), {}
+
+    def deg(value):
+        return None if np.isnan(value) else float(value)
+
+    photos = tuple(
+        PhotoRecord(int(seq), float(t), float(n), float(e), float(d), str(kind), deg(gp), deg(gy))
+        for seq, t, (n, e, d), kind, (gp, gy) in zip(
+            arrays["photo_seq"],
+            arrays["photo_t_s"],
+            arrays["photo_ned"],
+            arrays["photo_trigger"],
+            arrays["photo_gimbal_deg"],
+            strict=True,
+        )
+    )
+    actions = tuple(
+        PayloadAction(int(seq), float(t), str(text))
+        for seq, t, text in zip(
+            arrays["action_seq"], arrays["action_t_s"], arrays["action_text"], strict=True
+        )
+    )
+    return photos, actions, {int(s): int(k) for s, k in arrays["jumps"]}

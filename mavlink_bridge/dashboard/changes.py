@@ -126,6 +126,15 @@ class CurrentItem(NamedTuple):
     point: Vec3
 
 
+class Photos(NamedTuple):
+    """Every photo so far, local NED, with its label ("photo k"): CAMERA_IMAGE_CAPTURED's
+    geotag, or CAMERA_TRIGGER's at the vehicle's position then."""
+
+    t_us: int
+    points: list[Vec3]
+    labels: list[str]
+
+
 Change = (
     Event
     | Body
@@ -140,6 +149,7 @@ Change = (
     | Home
     | MissionDrawing
     | CurrentItem
+    | Photos
 )
 
 

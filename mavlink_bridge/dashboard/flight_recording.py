@@ -5,17 +5,19 @@ stream (the same ``Telemetry`` piece, on simulation time, from the same kind of 
 packs and decodes each message exactly as a link would, and hands it to the same
 ``Dashboard`` that replays .tlog files. The recording of a flight therefore has the same entity
 paths whichever way it was flown, plus the controller internals (``ControllerLog``), which the
-MAVLink stream does not carry.
+MAVLink stream does not carry. The photos the mission's camera takes go in as the runtime sends
+them (CAMERA_TRIGGER, CAMERA_IMAGE_CAPTURED: ``mavlink_bridge.gcs.camera``).
 """
 
 from __future__ import annotations
 
 from mavlink_bridge.dashboard import ControllerLog, Dashboard, DashboardOptions, new_recording
 from mavlink_bridge.framing import decode_frame, mavlink
+from mavlink_bridge.gcs.camera import photo_messages
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot
 from uautopilot.mission.model import Mission
-from uautopilot.vehicles.events import ItemReached
+from uautopilot.vehicles.events import ItemReached, PhotoTaken
 from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 from uautopilot.vehicles.quadrotor.stack import cascade_attitude_target
@@ -76,6 +78,9 @@ class FlightRecording:
             ],
             t,
         )
+        for ev in g.events:  # where the camera took each photo, as the runtime sends it
+            if isinstance(ev, PhotoTaken):
+                self._feed(photo_messages(ev, self.mission.home, round(t * 1e6)), t)
         if flying:
             self.controller_log.log(t, controller.last, state, dt)
 

@@ -18,6 +18,7 @@ __all__ = [
     "LIMIT_MIN",
     "MOTORS",
     "NAMED",
+    "PHOTOS",
     "RATES",
     "ROTORS",
     "SATURATED",
@@ -44,6 +45,7 @@ SETPOINT = "world/setpoint"
 WAYPOINTS = "world/mission/waypoints"
 LEGS = "world/mission/legs"
 CURRENT_ITEM = "world/mission/current"
+PHOTOS = "world/mission/photos"
 EVENTS = "events"
 AXES = ("north", "east", "down")
 ANGLES = ("roll_deg", "pitch_deg", "yaw_deg")

@@ -33,6 +33,9 @@ Entity paths (``vehicle_time`` timeline unless static; the names are in ``paths`
 ``world/mission/waypoints``        Points3D labelled "seq COMMAND" (wire numbering)
 ``world/mission/legs``             LineStrips3D home -> items in order (RTL -> home)
 ``world/mission/current``          Points3D: the MISSION_CURRENT item
+``world/mission/photos``           Points3D labelled "photo k": where each photo was taken
+                                   (CAMERA_IMAGE_CAPTURED's position, or a CAMERA_TRIGGER's
+                                   at the vehicle's position then), all so far
 ``plots/position/{north,east,down}/actual``     LOCAL_POSITION_NED, m
 ``plots/position/{north,east,down}/setpoint``   POSITION_TARGET_LOCAL_NED, m
 ``plots/attitude/{roll,pitch,yaw}_deg/actual``  ATTITUDE, degrees (yaw wrapped to +-180)
@@ -80,6 +83,7 @@ from mavlink_bridge.dashboard.paths import (
     LIMIT_MIN,
     MOTORS,
     NAMED,
+    PHOTOS,
     RATES,
     ROTORS,
     SATURATED,
@@ -345,6 +349,7 @@ class DashboardSink:
             ch.Home: self._home,
             ch.MissionDrawing: self._mission,
             ch.CurrentItem: self._current_item,
+            ch.Photos: self._photos,
         }
         _log_world(rec, options)
 
@@ -435,3 +440,7 @@ class DashboardSink:
     def _current_item(self, c: ch.CurrentItem) -> None:
         point = rr.Points3D([c.point], colors=[[255, 60, 200]], radii=0.35)
         self._log_now(c.t_us, CURRENT_ITEM, point)
+
+    def _photos(self, c: ch.Photos) -> None:
+        points = rr.Points3D(c.points, labels=c.labels, colors=[[40, 200, 230]], radii=0.25)
+        self._log_now(c.t_us, PHOTOS, points)

@@ -13,7 +13,8 @@ arming, failsafe and link), ``_Pose`` (where it is and how it is turned), ``_Ref
 (home and the references of the local frame; GPS positions without a local one),
 ``_Motors`` (the motor commands, from whichever message gives them),
 ``mission.MissionTracker`` (the mission from the protocol), ``_Setpoints``, ``_FlightData``
-(VFR_HUD, named values) and ``_Text`` (STATUSTEXT, COMMAND_ACK); ``changes.Journal`` collects
+(VFR_HUD, named values), ``_Text`` (STATUSTEXT, COMMAND_ACK) and ``_Camera`` (where the photos
+were taken: CAMERA_IMAGE_CAPTURED, CAMERA_TRIGGER); ``changes.Journal`` collects
 what they change, at the vehicle's time, and ``DashboardState`` routes each message to its
 part.
 
@@ -622,6 +623,49 @@ class _Text:
         self._chunks.clear()
 
 
+# --- the camera ------------------------------------------------------------------------------
+
+
+class _Camera:
+    """Where the photos were taken: CAMERA_IMAGE_CAPTURED's position (placed in the local frame
+    from ``reference()``), or a CAMERA_TRIGGER's at the vehicle's latest position. Keyed by
+    the photo's number (image_index, the trigger's seq: PX4 gives a capture its trigger's seq),
+    so a trigger and its capture are one photo, drawn where the capture says."""
+
+    def __init__(self, journal: Journal, pose: _Pose, reference: Callable[[], Reference | None]):
+        self._j = journal
+        self._pose = pose
+        self._reference = reference
+        self._photos: dict[int, Vec3] = {}
+
+    def on_image_captured(self, msg, now_wall: float) -> None:
+        t = self._j.at_ms(msg.time_boot_ms)
+        ref = self._reference()
+        if ref is None:
+            self._j.warn(
+                "CAMERA_IMAGE_CAPTURED without a home or origin: its photos are not drawn",
+                INFO,
+                once_key="photo reference",
+            )
+            return
+        self._add(
+            t, int(msg.image_index), ref.to_local(msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1e3)
+        )
+
+    def on_trigger(self, msg, now_wall: float) -> None:
+        t = self._j.at_usec(msg.time_usec)
+        seq = int(msg.seq)
+        if seq not in self._photos and self._pose.position is not None:
+            self._add(t, seq, self._pose.position)
+
+    def _add(self, t: int, index: int, point: Vec3) -> None:
+        self._photos[index] = tuple(float(v) for v in point)
+        ordered = sorted(self._photos)
+        self._j.out.append(
+            c.Photos(t, [self._photos[k] for k in ordered], [f"photo {k}" for k in ordered])
+        )
+
+
 # --- the state ---------------------------------------------------------------------------------
 
 
@@ -649,6 +693,7 @@ class DashboardState:
         self.setpoints = sp = _Setpoints(j)
         self.flight = fl = _FlightData(j)
         self.text = tx = _Text(j)
+        self.camera = cam = _Camera(j, p, r.reference)
         self._handlers: dict[str, Callable] = {
             "HEARTBEAT": v.on_heartbeat,
             "ATTITUDE": p.on_attitude,
@@ -668,6 +713,8 @@ class DashboardState:
             "MISSION_ITEM_REACHED": m.on_reached,
             "STATUSTEXT": tx.on_statustext,
             "COMMAND_ACK": tx.on_command_ack,
+            "CAMERA_IMAGE_CAPTURED": cam.on_image_captured,
+            "CAMERA_TRIGGER": cam.on_trigger,
         }
 
     @property

@@ -32,7 +32,7 @@ def _at(seq, cmd, north, east, alt=5.0, **params):
     return MissionItem(seq, REL, cmd, param4=NAN, x=lat, y=lon, z=alt, **params)
 
 
-def test_jump_orbit_spline_roi_and_camera_items_fly_the_same_over_mavlink():
+def test_jump_orbit_spline_roi_and_camera_items_fly_the_same_over_mavlink(tmp_path):
     roi_lat, roi_lon = _latlon(0.0, 15.0)
     items = (
         MissionItem(1, REL, MavCmd.NAV_TAKEOFF, param4=NAN, x=NAN, y=NAN, z=5.0),
@@ -46,10 +46,37 @@ def test_jump_orbit_spline_roi_and_camera_items_fly_the_same_over_mavlink():
     )
     mission = Mission(DEFAULT_HOME, items)
     local = fly_mission(mission)
-    sitl = fly_sitl(mission, timeout_s=300)
+    tlog = tmp_path / "items.tlog"
+    sitl = fly_sitl(mission, timeout_s=300, tlog_path=str(tlog))
     assert local.summary.completed and sitl.summary.completed
     assert sitl.summary.items_reached == local.summary.items_reached == len(items)
-    assert local.summary.jumps == ((5, 1),) and len(local.summary.photos) >= 6
+    assert local.summary.jumps == sitl.summary.jumps == ((5, 1),)
+    assert len(local.summary.photos) >= 6
+    assert sitl.summary.payload_actions == local.summary.payload_actions
+    # the same photos (the autopilot's record), at the same places (the same trajectory)
+    assert len(sitl.summary.photos) == len(local.summary.photos)
+    for ours, theirs in zip(sitl.summary.photos, local.summary.photos, strict=True):
+        assert ours["seq"] == theirs["seq"] and ours["trigger"] == theirs["trigger"]
+        for key in ("t_s", "north_m", "east_m", "down_m", "lat_deg", "lon_deg"):
+            assert ours[key] == pytest.approx(theirs[key], abs=1e-6), key
+    # and they reach the ground station: the tlog's CAMERA_IMAGE_CAPTURED, drawn by the dashboard
+    from mavlink_bridge.dashboard import (
+        PHOTOS,
+        DashboardOptions,
+        new_recording,
+        read_recording,
+        replay_tlog,
+    )
+
+    rrd = tmp_path / "items.rrd"
+    rec = new_recording()
+    rec.save(str(rrd))
+    replay_tlog(str(tlog), rec, DashboardOptions(mission=mission))
+    rec.flush()
+    rec.disconnect()
+    drawn = np.array(read_recording(rrd)[PHOTOS].rows("Points3D:positions")[-1][1])
+    want = [(p["north_m"], p["east_m"], p["down_m"]) for p in sitl.summary.photos]
+    np.testing.assert_allclose(drawn, want, atol=0.01)
     k0 = int(np.argmax(local.commands.any(axis=1)))
     j0 = int(np.argmax(sitl.sim_record["commands"].any(axis=1)))
     n = len(local.states) - k0

@@ -23,9 +23,9 @@ estimates (``offlineEditingHoverSpeed``) and sends a speed only as a DO_CHANGE_S
 mission (its "Flight speed" setting). The F-16's ``cruiseSpeed`` is not sent: its autopilot
 takes speed changes only as mission items.
 
-Photos: the summary has none. The autopilot's navigator takes them (the mission's camera items
-are flown), but it sends no CAMERA_TRIGGER and MISSION_ITEM_REACHED carries no position, so they
-do not reach the ground station; ``uautopilot fly`` reports them.
+Photos: the autopilot sends each photo its mission's camera takes as CAMERA_TRIGGER and
+CAMERA_IMAGE_CAPTURED (in the tlog, drawn by ``--rrd``); the summary's photos, camera actions
+and jumps are those of the autopilot's record file, as ``uautopilot fly`` reports them.
 """
 
 from __future__ import annotations
@@ -324,7 +324,9 @@ def fly_sitl(
     if sim is None or ap is None:
         raise VehicleError("a process ended without writing its record; see its output")
     summary = (
-        f16_summary(sim, ap, mission, completed) if f16 else _summary(sim, ap, n_items, completed)
+        f16_summary(sim, ap, mission, completed)
+        if f16
+        else _summary(sim, ap, n_items, completed, mission)
     )
     return SitlResult(
         summary=summary,
@@ -483,7 +485,17 @@ def _planned_fuel(mission: Mission, x0, params) -> float:
     return plan.fuel_needed_kg
 
 
-def _summary(sim: dict, ap: dict, n_items: int, completed: bool) -> FlightSummary:
+def _summary(
+    sim: dict, ap: dict, n_items: int, completed: bool, mission: Mission | None = None
+) -> FlightSummary:
+    """The FlightSummary of a quadrotor SITL flight: the simulator's states, the autopilot's
+    setpoints, reached items, and its mission's photos, actions and jumps (its record file);
+    the fence and rally counts of ``mission`` (None: none)."""
+    from mavlink_bridge.runtime import mission_record_from_arrays
+    from uautopilot.vehicles.quadrotor.navigator import NavigatorRecord
+
+    photos, actions, jumps = mission_record_from_arrays(ap)
+    record = NavigatorRecord(photos=photos, actions=actions, jumps=jumps, endless=None)
     t_sim = sim["time_usec"]
     dt_us = int(t_sim[1] - t_sim[0]) if len(t_sim) > 1 else 4000
     rows = ((ap["time_usec"] - t_sim[0]) // dt_us).astype(int)
@@ -511,6 +523,8 @@ def _summary(sim: dict, ap: dict, n_items: int, completed: bool) -> FlightSummar
         completed=completed,
         reason="mission complete" if completed else "timeout",
         takeoff_time_s=start * dt if flying.any() else math.nan,
+        record=record,
+        mission=mission,
     )
 
 

@@ -71,6 +71,16 @@ class ItemReached(NavEvent):
 
 
 @dataclass(frozen=True)
+class PhotoTaken(NavEvent):
+    """The mission's camera took photo ``index`` (0, 1, ... in the mission): ``photo`` is the
+    ``uautopilot.mission.payload.PhotoRecord`` (item, time, local NED position, trigger,
+    gimbal). The runtime sends CAMERA_TRIGGER and CAMERA_IMAGE_CAPTURED."""
+
+    photo: object
+    index: int
+
+
+@dataclass(frozen=True)
 class Landed(NavEvent):
     """The vehicle has landed."""
 

@@ -124,3 +124,57 @@ def test_sitl_f16_rrd_has_the_fixed_wing_series(tmp_path):
     assert 0.0 < alpha.max() <= 15.0
     _, bank = _scalars(data, d.attitude_path("roll_deg"))
     assert 20.0 < np.abs(bank).max() <= 61.0  # it turned at the corners, within 60 deg
+
+
+def test_fly_rrd_draws_each_photo_where_the_summary_says(tmp_path):
+    import json
+    import math
+
+    from uautopilot.mission.formats import dump_plan
+    from uautopilot.mission.model import (
+        DEFAULT_HOME,
+        MavCmd,
+        MavFrame,
+        Mission,
+        MissionItem,
+        ned_to_geodetic,
+    )
+
+    rel, nan = MavFrame.GLOBAL_RELATIVE_ALT, math.nan
+    lat, lon, _ = ned_to_geodetic(8.0, 0.0, 0.0, DEFAULT_HOME)
+    mission = Mission(
+        DEFAULT_HOME,
+        (
+            MissionItem(seq=1, frame=rel, command=MavCmd.NAV_TAKEOFF, x=nan, y=nan, z=5.0),
+            MissionItem(
+                seq=2, frame=MavFrame.MISSION, command=MavCmd.DO_SET_CAM_TRIGG_DIST, param1=2.0
+            ),
+            MissionItem(seq=3, frame=rel, command=MavCmd.NAV_WAYPOINT, x=lat, y=lon, z=5.0),
+            MissionItem(seq=4, frame=rel, command=MavCmd.NAV_LAND, x=nan, y=nan, z=0.0),
+        ),
+    )
+    plan, rrd = tmp_path / "photos.plan", tmp_path / "photos.rrd"
+    plan.write_text(dump_plan(mission))
+    out = subprocess.run(
+        [sys.executable, "-m", "uautopilot", "fly", str(plan), "--rrd", str(rrd), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    photos = json.loads(out.stdout)["photos"]
+    assert len(photos) >= 4  # every 2 m of the 8 m leg
+    data = d.read_recording(rrd)
+    rows = data[d.PHOTOS].rows("Points3D:positions")
+    times = [t for t, _ in rows]
+    assert times == sorted(times) and len(rows) >= len(photos)
+    last = np.array(rows[-1][1])  # all of them, by the end
+    want = np.array([(p["north_m"], p["east_m"], p["down_m"]) for p in photos])
+    np.testing.assert_allclose(last, want, atol=0.01)  # the geotag's 1e-7 deg and mm
+    labels = data[d.PHOTOS].rows("Points3D:labels")[-1][1]
+    assert labels == [f"photo {k}" for k in range(len(photos))]
+    # each photo appears at the time it was taken (vehicle time = mission time + the arming step)
+    first_seen = [next(t for t, pts in rows if len(pts) > k) / 1e9 for k in range(len(photos))]
+    t_taken = [p["t_s"] for p in photos]
+    assert np.all(np.diff(first_seen) > 0)
+    np.testing.assert_allclose(np.diff(first_seen), np.diff(t_taken), atol=0.005)

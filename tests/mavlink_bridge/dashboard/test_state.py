@@ -154,3 +154,37 @@ def test_the_battery_is_plotted_as_named_values():
         0, 0, 3, 32767, [65535] * 10, -1, -1, -1, -1, 0, 0
     )
     assert [c for c in st.handle(decoded(unknown), 0.0) if isinstance(c, ch.NamedValue)] == []
+
+
+def test_photos_are_drawn_at_the_capture_geotag_or_the_trigger_position():
+    from uautopilot.mission.model import DEFAULT_HOME, geodetic_to_ned
+    from uautopilot.mission.model import ned_to_geodetic as n2g
+
+    st = state.DashboardState(d.DashboardOptions(mission=None))
+    st.handle(heartbeat(armed=True), 0.0)
+    home = mavlink.MAVLink_home_position_message(
+        round(DEFAULT_HOME.lat_deg * 1e7),
+        round(DEFAULT_HOME.lon_deg * 1e7),
+        round(DEFAULT_HOME.alt_amsl_m * 1e3),
+        0.0, 0.0, 0.0, [1, 0, 0, 0], 0, 0, 0, 1_000_000,
+    )  # fmt: skip
+    st.handle(decoded(home), 0.0)
+    pos = decoded(mavlink.MAVLink_local_position_ned_message(2000, 1.0, 2.0, -3.0, 0, 0, 0))
+    st.handle(pos, 0.0)
+    # photo 0: a trigger alone (an older PX4 without camera feedback): where the vehicle is
+    (trig,) = st.handle(decoded(mavlink.MAVLink_camera_trigger_message(2_000_000, 0)), 0.0)
+    assert trig == ch.Photos(2_000_000, [(1.0, 2.0, -3.0)], ["photo 0"])
+    # photo 1: its trigger, then its capture with the geotag 10 m north, 5 m east, 4 m up
+    lat, lon, alt = n2g(10.0, 5.0, -4.0, DEFAULT_HOME)
+    st.handle(decoded(mavlink.MAVLink_camera_trigger_message(2_100_000, 1)), 0.0)
+    captured = mavlink.MAVLink_camera_image_captured_message(
+        2100, 0, 0, round(lat * 1e7), round(lon * 1e7), round(alt * 1e3), 4000,
+        [1, 0, 0, 0], 1, 1, b"",
+    )  # fmt: skip
+    (photos,) = st.handle(decoded(captured), 0.0)
+    assert photos.t_us == 2_100_000 and photos.labels == ["photo 0", "photo 1"]
+    want = geodetic_to_ned(round(lat * 1e7) / 1e7, round(lon * 1e7) / 1e7, alt, DEFAULT_HOME)
+    np.testing.assert_allclose(photos.points[1], want, atol=1e-9)
+    np.testing.assert_allclose(photos.points[1], (10.0, 5.0, -4.0), atol=0.01)
+    # the trigger of a photo already placed by its capture does not move it
+    assert st.handle(decoded(mavlink.MAVLink_camera_trigger_message(2_200_000, 1)), 0.0) == []

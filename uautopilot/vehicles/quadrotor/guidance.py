@@ -90,7 +90,7 @@ end also reports MissionComplete before DisarmRequested. (Not modelled: PX4's au
 vehicle armed on the ground that never takes off, and of a landing in OFFBOARD.)
 
 Events, in order within a step: the mission navigator's CurrentItemChanged / ItemReached (seq in
-the mission's 1..N numbering) / MissionComplete, Landed, DisarmRequested (classes of
+the mission's 1..N numbering) / PhotoTaken / MissionComplete, Landed, DisarmRequested (classes of
 ``uautopilot.vehicles.quadrotor.navigator``; the one-item navigators of takeoff / land / RTL report
 only Landed
 and DisarmRequested), then the guidance's own TakeoffComplete and ModeChanged. Events caused
@@ -129,6 +129,7 @@ from uautopilot.vehicles.events import (
     MissionState,
     ModeChanged,
     NavEvent,
+    PhotoTaken,
     TakeoffComplete,
 )
 from uautopilot.vehicles.quadrotor.navigator import (
@@ -589,6 +590,9 @@ class Guidance:
                 if report:
                     self._events.append(ev)
                     self._mission_complete = True
+            elif isinstance(ev, PhotoTaken):
+                if report:
+                    self._events.append(ev)
             elif isinstance(ev, Landed):
                 self._events.append(ev)
                 self._landed = True

@@ -71,7 +71,8 @@ How a mission is flown (PX4's multicopter mission behaviour, simplified):
   have passed, or the vehicle is within param1 m of the next navigation item's point, while that
   item flies; if it ends first they are dropped.
 - DO_SET_HOME moves where RTL returns; DO_LAND_START is passed. Camera and gimbal items go to
-  ``uautopilot.mission.payload.Camera``; ``record`` has its photos and actions and the jumps.
+  ``uautopilot.mission.payload.Camera``; ``record`` has its photos and actions and the jumps;
+  each photo is also a PhotoTaken event of its step.
 - A .plan's hoverSpeed is the horizontal speed until a DO_CHANGE_SPEED (and what -2 restores).
 """
 
@@ -113,6 +114,7 @@ from uautopilot.vehicles.events import (
     Landed,
     MissionComplete,
     NavEvent,
+    PhotoTaken,
 )
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
@@ -692,9 +694,7 @@ class Navigator:
                 self._begin_item(0)
         if self._phase == NavPhase.WAIT_ARM:
             if state.armed is not False:
-                first = next(
-                    (li for li in self._mission.items if li.command in NAV_COMMANDS), None
-                )
+                first = next((li for li in self._mission.items if li.command in NAV_COMMANDS), None)
                 if first is not None and first.command in _LIFT_INTO:
                     height = self._params.takeoff_alt_m
                     if first.down_m is not None:
@@ -798,7 +798,9 @@ class Navigator:
         if cmd == MavCmd.DO_CHANGE_SPEED:
             self._apply_speed(li)
         elif cmd in CAMERA_COMMANDS:
+            before = len(self._camera.photos)
             self._camera.command(it, self._time, pos)
+            self._report_photos(before)
         elif cmd in (MavCmd.DO_SET_ROI_LOCATION, MavCmd.DO_SET_ROI, MavCmd.DO_SET_ROI_NONE):
             self._set_roi(li)
         elif cmd == MavCmd.DO_SET_HOME:
@@ -1308,8 +1310,16 @@ class Navigator:
             act.timer = 0.0
         return act.timer >= p.land_detect_time_s - 1e-9
 
+    def _report_photos(self, before: int) -> None:
+        """A PhotoTaken event for each photo the camera took since it had ``before``."""
+        photos = self._camera.photos
+        for k in range(before, len(photos)):
+            self._events.append(PhotoTaken(photos[k], k))
+
     def _run(self, state: VehicleStateNed, dt: float) -> None:
+        before = len(self._camera.photos)
         self._camera.update(self._time, state.position_ned)
+        self._report_photos(before)
         if self._condition is not None:
             self._check_condition(state)
         act = self._active
