@@ -244,3 +244,35 @@ def test_the_certificate_box_and_the_flown_convergence_check(short_mission):
     assert campaign.converges(mission, (1.0, 1.0, 1.0), campaign.FlyOptions())
     # too heavy for its motors (thrust to weight 2.45 x 0.5 / 2.4 < 1): not flyable
     assert not campaign.converges(mission, (2.4, 1.0, 0.5), campaign.FlyOptions())
+
+
+def test_campaign_certificate_end_to_end_is_checked_against_its_runs(
+    short_mission, tmp_path, capsys
+):
+    """`uautopilot campaign ... --certificate`: the certified box is stated, the runs inside it
+    are counted from the results file and all of them completed, and the flown boundary
+    (bisection on the box's corners) is not inside the certified one (the LMI is sound)."""
+    out = tmp_path / "cert.parquet"
+    argv = [str(short_mission), "--runs=4", "--workers=2", "--seed=2", "--mass=0.9:1.1"]
+    argv += [f"--out={out}", "--certificate", "--no-plots", "--json"]
+    assert campaign.main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    cert = summary["certificate"]
+    box = cert["certified_box"]
+    (lo, hi) = box["mass"]
+    assert lo < 1.0 < hi and box["inertia"] == [1.0, 1.0] and box["motor_constant"] == [1.0, 1.0]
+    assert cert["statement"].startswith("certified stable")
+    assert f"[{lo:.3f}, {hi:.3f}]" in cert["statement"]
+    # the verdict against the runs, recomputed here from the results file
+    table = pq.read_table(out).to_pylist()
+    assert len(table) == 4
+    inside = [r for r in table if lo <= r["mass_scale"] <= hi]
+    assert cert["runs_inside"] == len(inside) >= 1
+    assert cert["runs_outside"] == len(table) - len(inside)
+    assert cert["runs_inside_completed"] == sum(r["completed"] for r in inside) == len(inside)
+    # certified vs flown, side by side: the flown scale is at least the certified one
+    (thetas,) = cert["scales"].values()  # one parameter varies: one row
+    assert 0.0 < thetas["certified (LMI)"] <= thetas["flown (corners)"] + 0.05
+    assert thetas["certified (LMI)"] <= thetas["frozen linear"] + 1e-6
+    # the certificate re-checked at the box's vertices: A'PA - P negative definite
+    assert cert["lyapunov_residual"] < 0.0
