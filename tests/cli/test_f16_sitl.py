@@ -65,3 +65,21 @@ def test_a_mission_out_of_reach_is_refused_at_upload_with_the_reason():
     )
     with pytest.raises(VehicleError, match=r"refused the mission: MAV_MISSION_DENIED.*fuel"):
         fly_sitl(Mission(home, (far,)), vehicle="f16", timeout_s=30)
+
+
+@pytest.mark.slow
+def test_the_jumps_taken_over_mavlink_are_in_the_summary():
+    from tests.cli.test_summary_text import _do, _wp
+    from tests.support.common import EDWARDS
+
+    mission = Mission(
+        EDWARDS,
+        (
+            _wp(1, 9000.0, 0.0, 3048.0, EDWARDS),
+            _wp(2, 9000.0, 9000.0, 3048.0, EDWARDS),
+            _do(3, MavCmd.DO_JUMP, 1.0, 1.0),  # back to the first waypoint, once
+            _wp(4, 0.0, 9000.0, 3048.0, EDWARDS),
+        ),
+    )
+    s = fly_sitl(mission, vehicle="f16", timeout_s=240).summary
+    assert s.completed and s.jumps == ((3, 1),) and s.waypoints_reached == 5

@@ -409,7 +409,8 @@ def _watch_f16(
 
 def f16_summary(sim: dict, ap: dict, mission: Mission, completed: bool):
     """``sim.f16_flight.F16FlightSummary`` of an F-16 SITL flight: the simulator's true states
-    (the rows the autopilot answered), the autopilot's setpoints and reached items."""
+    (the rows the autopilot answered), the autopilot's setpoints, reached items and jumps."""
+    from mavlink_bridge.runtime import mission_record_from_arrays
     from sim.f16_flight import F16FlightSummary, _steady_cruise
     from uautopilot.vehicles.f16 import state as S
     from uautopilot.vehicles.f16.navigation import F16NavParams
@@ -444,6 +445,7 @@ def f16_summary(sim: dict, ap: dict, mission: Mission, completed: bool):
     wall = float(sim.get("wall_time_s", math.nan))
     sim_time = n * dt
     fly = states[engaged] if engaged.any() else states
+    _, _, jumps = mission_record_from_arrays(ap)  # the autopilot's record: DO_JUMPs taken
     return F16FlightSummary(
         completed=completed,
         reason="mission complete" if completed else "timeout",
@@ -469,6 +471,7 @@ def f16_summary(sim: dict, ap: dict, mission: Mission, completed: bool):
         fuel_start_kg=float(sim["states"][0, S.FUEL]),
         fuel_end_kg=float(states[-1, S.FUEL]),
         fuel_planned_kg=_planned_fuel(mission, sim["states"][0], F16NavParams()),
+        jumps=tuple(sorted(jumps.items())),
     )
 
 

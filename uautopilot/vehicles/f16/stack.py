@@ -208,6 +208,14 @@ class F16Stack:
         self._events.append(CurrentItemChanged(1))
         return True, ""
 
+    @property
+    def mission_record(self):
+        """What the mission did besides flying, as the quadrotor's ``NavigatorRecord``: the
+        DO_JUMPs taken (no photos or camera actions: the aircraft carries no camera)."""
+        from uautopilot.vehicles.quadrotor.navigator import NavigatorRecord
+
+        return NavigatorRecord(photos=(), actions=(), jumps=dict(self.nav.jumps), endless=None)
+
     def set_speed(self, speed_m_s: float | None) -> tuple[bool, str]:
         return False, "speed changes: put a DO_CHANGE_SPEED item in the mission"
 
