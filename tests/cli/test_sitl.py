@@ -8,10 +8,10 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from mavlink_bridge.tlog import TlogReader
+from tests.support.common import same_trajectory
 from uautopilot.cli.sitl import fly_sitl, free_port
 
 
@@ -26,13 +26,7 @@ def test_sitl_flies_the_same_trajectory_as_in_process(box_20m, box_20m_flight, s
     local = box_20m_flight
     assert sitl.summary.completed and local.summary.completed
     assert sitl.summary.items_reached == local.summary.items_reached == len(box_20m.items)
-    # align both on the first step with the motors running (SITL idles before the GCS arms)
-    k0 = int(np.argmax(local.commands.any(axis=1)))
-    j0 = int(np.argmax(sitl.sim_record["commands"].any(axis=1)))
-    n = len(local.states) - k0
-    sim_states = sitl.sim_record["states"][j0 + 1 : j0 + 1 + n]
-    assert len(sim_states) == n, "the SITL flight ended at another step than the in-process one"
-    np.testing.assert_allclose(sim_states[:, :3], local.states[k0:, :3], rtol=0, atol=1e-6)
+    same_trajectory(local, sitl)
     assert sitl.summary.cross_track_rms_m == pytest.approx(
         local.summary.cross_track_rms_m, abs=1e-9
     )

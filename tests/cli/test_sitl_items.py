@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sim.flight import fly_mission
+from tests.support.common import same_trajectory
 from uautopilot.cli.sitl import fly_sitl
 from uautopilot.mission.model import (
     DEFAULT_HOME,
@@ -30,18 +31,6 @@ def _latlon(north, east):  # degE7, as MISSION_ITEM_INT carries them, so both fl
 def _at(seq, cmd, north, east, alt=5.0, **params):
     lat, lon = _latlon(north, east)
     return MissionItem(seq, REL, cmd, param4=NAN, x=lat, y=lon, z=alt, **params)
-
-
-def _same_trajectory(local, sitl) -> np.ndarray:
-    """The SITL positions equal the in-process ones (to 1e-6 m), both aligned on the first step
-    with the motors running (SITL idles before the ground station arms); the SITL states."""
-    k0 = int(np.argmax(local.commands.any(axis=1)))
-    j0 = int(np.argmax(sitl.sim_record["commands"].any(axis=1)))
-    n = len(local.states) - k0
-    sim_states = sitl.sim_record["states"][j0 + 1 : j0 + 1 + n]
-    assert len(sim_states) == n, "the SITL flight ended at another step than the in-process one"
-    np.testing.assert_allclose(sim_states[:, :3], local.states[k0:, :3], rtol=0, atol=1e-6)
-    return sim_states
 
 
 def test_jump_orbit_spline_roi_and_camera_items_fly_the_same_over_mavlink(tmp_path):
@@ -89,7 +78,7 @@ def test_jump_orbit_spline_roi_and_camera_items_fly_the_same_over_mavlink(tmp_pa
     drawn = np.array(read_recording(rrd)[PHOTOS].rows("Points3D:positions")[-1][1])
     want = [(p["north_m"], p["east_m"], p["down_m"]) for p in sitl.summary.photos]
     np.testing.assert_allclose(drawn, want, atol=0.01)
-    _same_trajectory(local, sitl)
+    same_trajectory(local, sitl)
 
 
 def test_a_plans_hover_speed_is_flown_in_sitl_as_in_fly():
@@ -104,7 +93,7 @@ def test_a_plans_hover_speed_is_flown_in_sitl_as_in_fly():
     local = fly_mission(mission)
     sitl = fly_sitl(mission, timeout_s=300)
     assert local.summary.completed and sitl.summary.completed
-    sim_states = _same_trajectory(local, sitl)
+    sim_states = same_trajectory(local, sitl)
     for states in (local.states, sim_states):
         horizontal = np.hypot(states[:, 3], states[:, 4])  # NED velocity, m/s
         assert 3.8 <= horizontal.max() <= 4.5  # the plan's 4 m/s (its overshoot), not 2
@@ -123,4 +112,4 @@ def test_a_real_ardupilot_mission_flies_the_same_over_mavlink():
     local = fly_mission(mission)
     sitl = fly_sitl(mission, timeout_s=600)
     assert sitl.summary.completed and sitl.summary.items_reached == 10
-    _same_trajectory(local, sitl)
+    same_trajectory(local, sitl)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from uautopilot.mission.model import HomePosition
 
 REPO = Path(__file__).resolve().parents[2]
@@ -27,3 +29,15 @@ def home_arg(home: HomePosition) -> str:
 
 
 HOME_ARG = home_arg(HOME)
+
+
+def same_trajectory(local, sitl) -> np.ndarray:
+    """The SITL positions equal the in-process ones (to 1e-6 m), both aligned on the first step
+    with the motors running (SITL idles before the ground station arms); the SITL states."""
+    k0 = int(np.argmax(local.commands.any(axis=1)))
+    j0 = int(np.argmax(sitl.sim_record["commands"].any(axis=1)))
+    n = len(local.states) - k0
+    sim_states = sitl.sim_record["states"][j0 + 1 : j0 + 1 + n]
+    assert len(sim_states) == n, "the SITL flight ended at another step than the in-process one"
+    np.testing.assert_allclose(sim_states[:, :3], local.states[k0:, :3], rtol=0, atol=1e-6)
+    return sim_states
