@@ -233,6 +233,7 @@ class AutopilotRuntime:
                 "cruising",
                 "mission_seq",
                 "saturated",
+                "limits",
                 "armed",
             )
         }
@@ -461,7 +462,7 @@ class AutopilotRuntime:
         if self.config.record_path is None:
             return
         r = self._record
-        setpoint, cruising, saturated = self.stack.record_row(g, x)
+        setpoint, cruising, saturated, limits = self.stack.record_row(g, x)
         r["time_usec"].append(time_usec)
         r["state"].append(x)
         r["u"].append(u)
@@ -469,6 +470,7 @@ class AutopilotRuntime:
         r["cruising"].append(cruising)
         r["mission_seq"].append(-1 if g.mission_seq is None else g.mission_seq)
         r["saturated"].append(saturated)
+        r["limits"].append(limits)
         r["armed"].append(g.armed)
 
     def close(self) -> None:

@@ -86,6 +86,7 @@ class FlightResult:
     saturated: np.ndarray  # (K,) bool
     cruising: np.ndarray  # (K,) bool: the navigator was flying a leg
     item_index: np.ndarray  # (K,) index of the navigator's current item
+    limits: np.ndarray  # (K, 3) tilt, acceleration, velocity limit bound: 1.0 / 0.0 / NaN
     events: tuple[tuple[float, str], ...]
 
     def save(self, path: str) -> None:
@@ -125,6 +126,7 @@ class _Record:
         ("commands", (4,), float),
         ("setpoints", (3,), float),
         ("saturated", (), bool),
+        ("limits", (3,), float),
         ("cruising", (), bool),
         ("item_index", (), int),
     )
@@ -218,6 +220,7 @@ def fly_mission(
         rec.states[k], rec.commands[k] = x, u
         rec.setpoints[k] = g.setpoint.position_ned if g.setpoint is not None else y[POS]
         rec.saturated[k] = stack.saturated(u)
+        rec.limits[k] = stack.limit_flags(g)
         rec.cruising[k] = g.phase == NavPhase.CRUISE
         rec.item_index[k] = -1 if g.mission_seq is None else g.mission_seq
         for ev in g.events:
@@ -248,6 +251,7 @@ def fly_mission(
         completed=completed,
         reason=reason,
         takeoff_time_s=takeoff_t,
+        limits=rec.limits[:n],
         record=guidance.mission_record,
         mission=mission,
     )
@@ -260,5 +264,6 @@ def fly_mission(
         saturated=saturated[:n],
         cruising=cruising[:n],
         item_index=item_index[:n],
+        limits=rec.limits[:n],
         events=tuple(events),
     )

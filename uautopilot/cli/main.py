@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -37,9 +38,36 @@ def _print_summary(summary, as_json: bool) -> None:
         f"  cross-track RMS / max  {summary.cross_track_rms_m:.4f} / "
         f"{summary.cross_track_max_m:.4f} m (straight legs)"
     )
+    print(
+        f"  tracking RMS/p95/max   {summary.tracking_rms_m:.4f} / {summary.tracking_p95_m:.4f}"
+        f" / {summary.tracking_max_m:.4f} m (3-D, against the timed reference)"
+    )
+    print(
+        f"  along-track lag        {summary.along_track_lag_mean_m:.4f} mean / "
+        f"{summary.along_track_lag_max_m:.4f} max m (positive: behind)"
+    )
     print(f"  max tilt               {summary.max_tilt_deg:.1f} deg")
+    print(
+        f"  max jerk               {summary.max_jerk_m_s3:.0f} m/s^3 "
+        f"(reference {summary.max_reference_jerk_m_s3:.0f})"
+    )
     print(f"  motor saturation       {100 * summary.saturation_share:.2f} % of steps")
+    print(
+        f"  limits bound           tilt {_percent(summary.tilt_limit_share)}, acceleration "
+        f"{_percent(summary.accel_limit_share)}, velocity "
+        f"{_percent(summary.velocity_limit_share)} of steps"
+    )
+    settled = [t for t in summary.settle_times_s if t is not None]
+    print(
+        f"  settle (within {summary.settle_tolerance_m:g} m)  "
+        f"{len(settled)} of {len(summary.settle_times_s)} arrivals, longest "
+        f"{summary.settle_time_s:.2f} s"
+    )
     print(f"  motor command range    {summary.u_min_v2:.1f} .. {summary.u_max_v2:.1f} V^2")
+
+
+def _percent(share: float) -> str:
+    return "n/a" if math.isnan(share) else f"{100 * share:.1f} %"
 
 
 def _cmd_fly_f16(args: argparse.Namespace) -> int:

@@ -489,6 +489,7 @@ def _summary(sim: dict, ap: dict, n_items: int, completed: bool) -> FlightSummar
         commands=sim["commands"][rows],
         setpoints=ap["setpoint"][:n],
         saturated=ap["saturated"][:n],
+        limits=ap["limits"][:n] if "limits" in ap else None,
         cruising=ap["cruising"][:n],
         item_index=ap["mission_seq"][:n],
         dt=dt,

@@ -17,7 +17,9 @@ new vehicle is a new stack plus a row of ``uautopilot.vehicles.registry``:
   has one); returns warning texts (empty when all applied).
 - ``flying``: the controller flew the last step (its internals are meaningful).
 - ``telemetry_command(u)``, ``attitude_target()``, ``alpha_deg(x)``, ``record_row(out, x)``:
-  what telemetry and the runtime's record show of a step.
+  what telemetry and the runtime's record show of a step (``record_row``: setpoint,
+  cruising a leg, allocation saturated, and the (tilt, acceleration, velocity) limit flags:
+  1.0 bound, 0.0 not, NaN not reported).
 
 The output's fields (``StackOutput``) are the ones the runtime turns into MAVLink.
 """

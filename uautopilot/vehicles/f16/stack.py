@@ -323,12 +323,13 @@ class F16Stack:
         return []
 
     def record_row(self, g: F16GuidanceOutput, x: np.ndarray) -> tuple:
-        """(setpoint row, cruising, saturated) for the runtime's record: the setpoint as
-        (airspeed, down, course, course rate), or NaN disengaged; cruising = on a leg."""
+        """(setpoint row, cruising, saturated, limit flags) for the runtime's record: the
+        setpoint as (airspeed, down, course, course rate), or NaN disengaged; cruising = on a
+        leg; no limit flags (the quadrotor's tilt / acceleration / velocity: NaN)."""
         sp = g.setpoint
         row = (
             (sp.airspeed_m_s, sp.down_m, sp.course_rad, sp.course_rate_rad_s)
             if sp is not None
             else (math.nan,) * 4
         )
-        return row, g.phase is F16NavPhase.LEG, False
+        return row, g.phase is F16NavPhase.LEG, False, (math.nan,) * 3

@@ -138,7 +138,9 @@ class CascadeStep:
     inverted translational rows; attitude_desired (N, 3); rate_desired w_d(k+1) (N, 3);
     lambda0_rate, lambda1_rate: the rate rows w(k+1) = lambda0 + lambda1 tau (N, 3) each
     (lambda1 diagonal: Ts / I); wrench: [T, tau] requested (N, 4); allocation: before and
-    after saturation; tilt_limited: the tilt limit cut the horizontal thrust.
+    after saturation; tilt_limited: the tilt limit cut the horizontal thrust. tilt_bound,
+    accel_bound: which limit the horizontal thrust demand exceeded, the tilt (the demand's
+    direction beyond tilt_max_rad) or max_accel_xy_m_s2 (either or both when tilt_limited).
     """
 
     v_desired: np.ndarray
@@ -150,6 +152,8 @@ class CascadeStep:
     wrench: np.ndarray
     allocation: Allocation
     tilt_limited: np.ndarray
+    tilt_bound: np.ndarray
+    accel_bound: np.ndarray
 
 
 @dataclass(frozen=True, slots=True)
@@ -188,8 +192,10 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     float, with ``ARRAY_OPS`` a row of N vehicles.
 
     Returns (v_d, a_thr, att_d, w_d, lambda0_w, wrench, allocation, tilt_limited,
-    new_integral), each a tuple of components (3, or 4 for the wrench) except
-    ``allocation``, the ``allocate_kernel`` result, and the flag. No validation: callers check
+    new_integral, (tilt_bound, accel_bound)), each a tuple of components (3, or 4 for the
+    wrench) except ``allocation``, the ``allocate_kernel`` result, and the flags (which limit
+    the horizontal demand exceeded: the tilt, the horizontal acceleration; the metrics' limit
+    shares). No validation: callers check
     the inputs are finite and the wrench too (``allocate_kernel`` expects a finite one).
     """
     x, y, z, vx, vy, vz, phi, theta, psi, p, q, r = s
@@ -214,7 +220,8 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     # 3. tilt limit (keep the vertical part) and collective
     up = mx(-atz, k.min_up_accel)
     h_norm = ops.hypot(atx, aty)
-    h_max = mn(up * k.tan_tilt_max, k.max_accel_xy)
+    h_tilt = up * k.tan_tilt_max
+    h_max = mn(h_tilt, k.max_accel_xy)
     tilt_limited = h_norm > h_max
     scale = ops.where(tilt_limited, h_max / mx(h_norm, 1e-12), 1.0)
     atx, aty, atz = atx * scale, aty * scale, -up
@@ -274,6 +281,7 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
         alloc,
         tilt_limited,
         new_integral,
+        (h_norm > h_tilt, h_norm > k.max_accel_xy),
     )
 
 
@@ -362,6 +370,18 @@ class QuadrotorCascade:
             return None
         saturated = self._result[6][2]
         return bool(saturated.any()) if self._result_on_rows else saturated
+
+    @property
+    def last_limits(self) -> tuple[bool, bool] | None:
+        """(tilt, horizontal acceleration): did the latest step's horizontal thrust demand
+        exceed the tilt limit, max_accel_xy (any vehicle of a batch)? None before the first
+        step. Read each period by the flight record (``QuadrotorStack.limit_flags``)."""
+        if self._result is None:
+            return None
+        tilt, accel = self._result[9]
+        if self._result_on_rows:
+            return bool(tilt.any()), bool(accel.any())
+        return tilt, accel
 
     def _check_dt(self, dt) -> None:
         g = self.gains
@@ -456,7 +476,9 @@ class QuadrotorCascade:
     # --- the step record --------------------------------------------------------------------
 
     def _build_last(self) -> CascadeStep:
-        v_d, a_thr, att_d, w_d, l0_w, wrench, alloc, tilt, _ = self._result
+        v_d, a_thr, att_d, w_d, l0_w, wrench, alloc, tilt, _, (tilt_bound, accel_bound) = (
+            self._result
+        )
         u_request, u, saturated, rp_scale, yaw_scale, shifted = alloc
         if self._result_on_rows:
             rows, flags = _stack_rows, np.array
@@ -479,6 +501,8 @@ class QuadrotorCascade:
                 thrust_shifted=flags(shifted, bool),
             ),
             tilt_limited=flags(tilt, bool),
+            tilt_bound=flags(tilt_bound, bool),
+            accel_bound=flags(accel_bound, bool),
         )
 
 

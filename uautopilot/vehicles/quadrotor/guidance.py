@@ -162,6 +162,8 @@ class GuidanceOutput:
     mission_seq: the uploaded mission's current item (1..N), or None without a mission.
     mission_state: for MISSION_CURRENT.
     events: what happened since the previous step, in order (see the module docstring).
+    speed_limited: the navigator's reference moved at its speed limit this step
+        (``NavigatorOutput.speed_limited``; False without a navigator).
     """
 
     setpoint: PositionSetpointNed | None
@@ -173,6 +175,7 @@ class GuidanceOutput:
     mission_seq: int | None
     mission_state: MissionState
     events: tuple[NavEvent | GuidanceEvent, ...]
+    speed_limited: bool = False
 
 
 class _NavKind(Enum):
@@ -251,6 +254,7 @@ class Guidance:
         self._mission_started = False
         self._mission_complete = False
         self._events: list[NavEvent | GuidanceEvent] = []
+        self._speed_limited = False  # the navigator's, this step
 
     # --- state ------------------------------------------------------------------------------
 
@@ -514,6 +518,7 @@ class Guidance:
         self._update_landed(vs, dt)
         setpoint: PositionSetpointNed | None = None
         phase: NavPhase | None = None
+        self._speed_limited = False
         if self._ground_landing:
             self._ground_landing = False
             self._events += [Landed(), DisarmRequested()]
@@ -539,6 +544,7 @@ class Guidance:
             mission_seq=self._current if self._mission is not None else None,
             mission_state=self._mission_state(),
             events=events,
+            speed_limited=self._speed_limited,
         )
 
     def _update_landed(self, vs: VehicleStateNed, dt: float) -> None:
@@ -565,6 +571,7 @@ class Guidance:
             self._hold = _hold_setpoint(vs) if self._armed and not self._landed else None
             self._change_mode(GuidanceMode.HOLD, f"cannot fly: {exc}; HOLD")
             return self._hold, None
+        self._speed_limited = out.speed_limited
         kind = self._nav_kind
         report = kind is _NavKind.MISSION and not self._superseded
         if report and nav.flying and self._mode is GuidanceMode.MISSION:

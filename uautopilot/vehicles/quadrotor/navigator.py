@@ -265,6 +265,8 @@ class NavigatorOutput:
     events: what happened this step, in order.
     arm_request: the navigator wants the motors armed (from start until landed).
     disarm_request: the navigator has landed and wants the motors disarmed.
+    speed_limited: the carrot moved at its speed limit this step (the leg's cruise, climb or
+        descent speed, or the curve's speed cap): the reference's velocity limit bound.
     """
 
     setpoint: PositionSetpointNed
@@ -275,6 +277,7 @@ class NavigatorOutput:
     events: tuple[NavEvent, ...]
     arm_request: bool
     disarm_request: bool
+    speed_limited: bool = False
 
 
 def _braking_speed(distance: float, accel: float, dt: float) -> float:
@@ -583,6 +586,7 @@ class Navigator:
         self._carrot = np.zeros(3)
         self._vel = np.zeros(3)
         self._acc = np.zeros(3)
+        self._speed_limited = False  # the carrot at its speed limit this step
         self._yaw_sp = 0.0
         self._speed_xy: float | None = None  # DO_CHANGE_SPEED overrides
         self._speed_up: float | None = None
@@ -679,6 +683,7 @@ class Navigator:
             raise InvalidInputError(f"dt = {dt} s must be > 0")
         self._events = []
         self._state = state
+        self._speed_limited = False
         if self._started:
             self._time += dt
         if not self._started:
@@ -726,6 +731,7 @@ class Navigator:
             events=tuple(self._events),
             arm_request=self._arm_request,
             disarm_request=self._disarm_request,
+            speed_limited=self._speed_limited,
         )
 
     # -- items --------------------------------------------------------------------------------
@@ -1245,6 +1251,7 @@ class Navigator:
         if s1 >= line.length:
             s1, v1 = line.length, 0.0
         line.s, line.v = s1, v1
+        self._speed_limited = v1 >= speed * (1.0 - 1e-9)
         self._carrot = line.point()
         self._vel = line.u * (v1 * stretch)
         self._acc = line.u * ((v1 - v0) / dt * stretch)

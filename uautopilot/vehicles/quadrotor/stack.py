@@ -168,6 +168,25 @@ class QuadrotorStack:
             return bool(np.any(alloc.saturated))
         return bool(np.any((u <= self.params.u_min_v2) | (u >= self.params.u_max_v2)))
 
+    def limit_flags(self, g: GuidanceOutput) -> tuple[float, float, float]:
+        """Which limits bound this step, for the flight record's limit shares: (tilt,
+        horizontal acceleration, velocity), 1.0 bound, 0.0 not, NaN not reported. The tilt
+        and acceleration limits are the controller's (its ``last_limits``: the cascade's, or a
+        baseline's that has one; NaN for a controller without); the velocity limit is the
+        guidance's reference (``GuidanceOutput.speed_limited``). Not flying: all 0.0."""
+        if not self._flying:
+            return 0.0, 0.0, 0.0
+        velocity = 1.0 if g.speed_limited else 0.0
+        flags = getattr(self.controller, "last_limits", None)
+        if flags is None:
+            return math.nan, math.nan, velocity
+        tilt, accel = flags
+        return (
+            math.nan if tilt is None else float(tilt),
+            math.nan if accel is None else float(accel),
+            velocity,
+        )
+
     def apply_params(self, values: Mapping[str, float]) -> list[str]:
         """The navigator's and the cascade's parameters; a cascade that cannot be designed
         with the new gains is kept as it was, with a warning."""
@@ -207,6 +226,8 @@ class QuadrotorStack:
         return None  # a multicopter reports no angle of attack
 
     def record_row(self, g: GuidanceOutput, x: np.ndarray) -> tuple:
-        """(setpoint position, cruising a leg, allocation saturated) for the runtime's record."""
+        """(setpoint position, cruising a leg, allocation saturated, ``limit_flags``) for the
+        runtime's record."""
         sp = g.setpoint.position_ned if g.setpoint is not None else x[:3]
-        return sp, g.phase == NavPhase.CRUISE, self._flying and self.controller.last_saturated
+        cruising = g.phase == NavPhase.CRUISE
+        return sp, cruising, self._flying and self.controller.last_saturated, self.limit_flags(g)
