@@ -524,6 +524,9 @@ class Px4StylePid:
         self._sat_pos = np.zeros(3, dtype=bool)
         self._sat_neg = np.zeros(3, dtype=bool)
         self._yaw_hold: float | None = None
+        #: (tilt, horizontal acceleration) limit flags of the latest step: did the thrust
+        #: direction asked exceed mpc_tiltmax_air (PX4 has no separate acceleration limit)
+        self.last_limits: tuple[bool | None, None] = (None, None)
 
     # --- the loops ---------------------------------------------------------------------------
 
@@ -555,6 +558,7 @@ class Px4StylePid:
         th = self.hover_thrust
         body_z = np.array([-acc_sp[0], -acc_sp[1], self._g])
         body_z /= np.linalg.norm(body_z)
+        self.last_limits = (math.acos(min(max(float(body_z[2]), -1.0), 1.0)) > self._tilt_max, None)
         body_z = self._limit_tilt(body_z)
         collective = acc_sp[2] * (th / self._g) - th
         collective /= body_z[2]

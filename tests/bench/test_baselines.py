@@ -1,4 +1,5 @@
-"""The two baseline controllers (bench.baselines) on the nonlinear plant, and their pieces.
+"""The baseline controllers (bench.baselines, bench.strong_baselines) on the nonlinear plant,
+and their pieces.
 
 Flight bounds are measured values with a margin (see each test); the closed-form checks use
 the hover linearisation and the allocation matrix.
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from bench.baselines import LinearLqrBaseline, LqrWeights, Px4StylePid
+from bench.strong_baselines import GeometricGains, IndiController, Se3Controller
 from sim.quadrotor import QuadrotorSim, WindModel
 from uautopilot.errors import InvalidInputError
 from uautopilot.frames import rotation_body_to_ned
@@ -25,7 +27,12 @@ from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
 DT = 0.004
 HOVER_U = THESIS_QUADROTOR.hover_u_per_motor_v2
-CONTROLLERS = {"lqr": LinearLqrBaseline, "px4": Px4StylePid}
+CONTROLLERS = {
+    "lqr": LinearLqrBaseline,
+    "px4": Px4StylePid,
+    "se3": Se3Controller,
+    "indi": IndiController,
+}
 
 
 def _fly(ctrl, x0, setpoint, seconds, wind=None):
@@ -71,15 +78,21 @@ def test_hovers_within_5_cm_in_gusts(name):
 
 
 @pytest.mark.parametrize(
-    ("name", "settle_max_s", "overshoot_max_m"),
+    ("name", "settle_max_s", "overshoot_max_m", "altitude_max_m"),
     [
         # measured 4.22 s and no overshoot (the LQR is well damped with these weights)
-        ("lqr", 5.0, 0.05),
+        ("lqr", 5.0, 0.05, 0.2),
         # measured 5.53 s and 0.34 m: PX4's default position / velocity gains are soft
-        ("px4", 6.5, 0.5),
+        ("px4", 6.5, 0.5, 0.2),
+        # measured 2.88 s, 1.15 m, 0.56 m: the cascade's gains with its integral (the cascade
+        # itself overshoots 0.86 m) and no tilt limit: the 85 m/s^2 asked at first tilts it
+        # far and the collective on the tilted axis cannot hold the altitude
+        ("se3", 3.5, 1.4, 0.7),
+        # measured 1.99 s, 0.43 m, 0.56 m: the same P/D gains, no integral
+        ("indi", 2.5, 0.6, 0.7),
     ],
 )
-def test_reaches_a_5_m_step(name, settle_max_s, overshoot_max_m):
+def test_reaches_a_5_m_step(name, settle_max_s, overshoot_max_m, altitude_max_m):
     ctrl = CONTROLLERS[name]()
     x0 = np.zeros(12)
     x0[2] = -10.0
@@ -88,7 +101,7 @@ def test_reaches_a_5_m_step(name, settle_max_s, overshoot_max_m):
     errors = np.linalg.norm(states[:, :3] - target, axis=1)
     assert _settle_time(errors, 0.1) <= settle_max_s
     assert states[:, 0].max() - 5.0 < overshoot_max_m
-    assert np.abs(states[:, 2] + 10.0).max() < 0.2  # altitude held (measured 0.12, 0.07 m)
+    assert np.abs(states[:, 2] + 10.0).max() < altitude_max_m  # (LQR, PX4: 0.12, 0.07 m)
     assert commands.min() >= 0.0 and commands.max() <= 100.0
 
 
@@ -211,3 +224,47 @@ def test_px4_mixer_is_the_allocation_inverse_and_shifts_the_collective():
     assert u.max() <= 100.0 and u.min() >= 0.0
     tau_x = (allocation_matrix(THESIS_QUADROTOR) @ u)[1]
     np.testing.assert_allclose(tau_x, 0.3 * ctrl.torque_max[0], rtol=1e-9)
+
+
+def test_se3_collective_is_the_cascade_s_with_the_gains_read_off_it():
+    """The gains from ``GeometricGains.from_cascade`` make SE(3) + integral + drag
+    feed-forward the cascade's outer loop: the same thrust vector, so the same collective
+    on the current thrust axis (below the tilt limit), at any state."""
+    from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
+
+    cascade, se3 = QuadrotorCascade(), Se3Controller(gains=GeometricGains.from_cascade())
+    rng = np.random.default_rng(3)
+    hover = np.zeros(12)
+    hover[2] = -10.0
+    for _ in range(20):
+        x = hover + rng.normal(0.0, [0.02] * 3 + [0.05] * 3 + [0.05] * 3 + [0.1] * 3)
+        sp = PositionSetpointNed(
+            [0.1, -0.2, -10.0], velocity_ned=[0.5, 0.2, 0.0], acceleration_ned=[0.3, 0.0, 0.1]
+        )
+        cascade.reset()  # the integrals freeze on different saturations (the torques differ)
+        se3.reset()
+        cascade.step(x, sp, DT)
+        se3.step(x, sp, DT)
+        assert not cascade.last.tilt_limited[0]
+        np.testing.assert_allclose(
+            se3.last.allocation.u_request.sum(),
+            cascade.last.allocation.u_request.sum(),
+            rtol=1e-9,
+        )
+
+
+def test_indi_holds_the_altitude_of_a_heavier_vehicle_without_an_integral():
+    """30 % more mass than it believes: INDI's thrust increments follow the measured
+    acceleration, so the altitude comes back (a P/D law alone would sag by dW / (m k_p))."""
+    from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR as P
+
+    heavy = P.with_mismatch(mass_scale=1.3)
+    plant = QuadrotorSim(heavy, substeps=4)
+    ctrl = IndiController(P)
+    x = np.zeros(12)
+    x[2] = -10.0
+    sp = PositionSetpointNed([0.0, 0.0, -10.0], yaw_rad=0.0)
+    for _ in range(round(4.0 / DT)):
+        x = plant.step(x, ctrl.step(x, sp, DT), DT)
+    sag_pd = 0.3 * 9.81 / ctrl.gains.k_p[1]  # 0.17 m
+    assert abs(x[2] + 10.0) < 0.02 < sag_pd
