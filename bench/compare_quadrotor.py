@@ -11,13 +11,13 @@ plant and prints one table row per flight:
 Every controller is built from the nominal thesis vehicle; the plant is the nominal vehicle,
 then a 30 % heavier one with 30 % more inertia, then a 30 % heavier one with 30 % less inertia
 (``QuadrotorParams.with_mismatch``). Columns: mission completed, cross-track RMS and maximum
-on the straight legs (m), settle time (the longest, over the legs, from the setpoint's arrival
-at the leg's end to the vehicle within 0.1 m of it; inf if it never gets there), the share of
-flying steps with a saturated command, the maximum tilt and the flight time. One column is
-not in the flight summary: ``lag m``, the largest distance, over the legs, between the vehicle
-and the leg's end at the moment the setpoint arrives there. The navigator moves on to the next
-leg at once, so a controller that is more than 0.1 m behind at that moment and never comes
-back to that point gets a settle time of inf: ``lag m`` says by how much it missed.
+on the straight legs (m), settle time (the summary's ``settle_time_s``: the longest, over the
+waypoint arrivals the vehicle settled at within 0.1 m before the reference left, nan if it
+settled at none), the share of flying steps with a saturated command, the maximum tilt and
+the flight time. One column is not in the flight summary: ``lag m``, the largest distance,
+over the legs, between the vehicle and the leg's end at the moment the setpoint arrives there.
+``bench/bench_scenarios.py`` compares more controllers (SE(3), INDI) on more scenarios with
+the summary's 3-D tracking error and along-track lag.
 
 Saturation is the cascade's own allocation flag (the request did not fit the 0..100 V^2
 box); the baselines have no such flag, so for them it is "a motor command at 0 or 100 V^2"
