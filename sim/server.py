@@ -48,8 +48,8 @@ from mavlink_bridge.hil.f16 import decode_f16_actuators, encode_f16_state_messag
 from mavlink_bridge.hil.messages import GPS_RATE_HZ, encode_state_messages, is_armed, is_lockstep
 from mavlink_bridge.hil.quadrotor import decode_actuators
 from mavlink_bridge.link import Link, LinkClosed, LinkError
+from mavlink_bridge.stopping import Stopped, ignore_from_now, stop_on_first_signal
 from sim.quadrotor import QuadrotorSim
-from uautopilot.cli.stopping import Stopped, ignore_from_now, stop_on_first_signal
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import DEFAULT_HOME, HomePosition, parse_home
 from uautopilot.validate import argparse_type

@@ -1,4 +1,4 @@
-"""The stop-signal rule of `uautopilot sim` / `run` (uautopilot/cli/stopping.py): the first
+"""The stop-signal rule of `uautopilot sim` / `run` (mavlink_bridge/stopping.py): the first
 stop signal stops, later ones change nothing, up to the very end of the process.
 
 A second SIGTERM arriving during the interpreter's teardown, after the process had printed its
@@ -15,7 +15,7 @@ import sys
 
 CHILD = """
 import os, signal, sys
-from uautopilot.cli.stopping import Stopped, ignore_from_now, stop_on_first_signal
+from mavlink_bridge.stopping import Stopped, ignore_from_now, stop_on_first_signal
 
 class Late:  # collected during the interpreter's teardown
     def __del__(self):

@@ -17,8 +17,8 @@ from mavlink_bridge.link import LinkError
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
 from mavlink_bridge.signing import DEFAULT_ALLOW_UNSIGNED, SignMode
 from mavlink_bridge.sim_link import SimulatorLinkError
+from mavlink_bridge.stopping import Stopped, ignore_from_now, stop_on_first_signal
 from uautopilot.cli.paths import check_output
-from uautopilot.cli.stopping import Stopped, ignore_from_now, stop_on_first_signal
 from uautopilot.errors import UAutopilotError
 from uautopilot.mission.model import DEFAULT_HOME, parse_home
 from uautopilot.validate import argparse_type

@@ -1,4 +1,5 @@
-"""How the long-running processes (``uautopilot sim``, ``uautopilot run``) take a stop signal.
+"""How the two long-running processes of a SITL (``uautopilot sim``, ``uautopilot run``) take a
+stop signal (here, where both may import it: the simulator must not import the command line).
 
 The first SIGTERM or SIGINT stops the process's loop (``Stopped`` or ``KeyboardInterrupt``
 raised where it runs); any later one is ignored, so that the cleanup (``--record``,
