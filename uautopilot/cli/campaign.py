@@ -58,7 +58,20 @@ SUMMARY_COLUMNS = (
     "u_min_v2",
     "u_max_v2",
     "settle_time_s",
+    # the honest metrics (issue 13): 3-D error against the timed reference, lag, limit shares
+    "tracking_rms_m",
+    "tracking_max_m",
+    "tracking_p95_m",
+    "along_track_lag_mean_m",
+    "along_track_lag_max_m",
+    "tilt_limit_share",
+    "accel_limit_share",
+    "velocity_limit_share",
+    "arrivals_unsettled",
+    "max_jerk_m_s3",
 )
+#: the whole-number columns (-1: the run ended before it had one)
+INT_COLUMNS = ("items_reached", "items_total", "arrivals_unsettled")
 #: key of the campaign's description in the Parquet file's metadata
 META_KEY = b"uautopilot.campaign"
 DEFAULT_RUNS = 100
@@ -123,7 +136,7 @@ def fly_run(mission, spec: CampaignSpec, run: int, options: FlyOptions = FlyOpti
         row[name] = math.nan if value is None and name not in ("completed", "reason") else value
     row["completed"] = bool(row["completed"])
     row["reason"] = str(row["reason"])
-    for name in ("items_reached", "items_total"):
+    for name in INT_COLUMNS:
         row[name] = -1 if row[name] is None or row[name] != row[name] else int(row[name])
     row["wall_s"] = time.perf_counter() - t0
     return row
@@ -239,7 +252,7 @@ def _schema(spec: CampaignSpec, meta: dict):
             t = pa.bool_()
         elif name == "reason":
             t = pa.string()
-        elif name in ("items_reached", "items_total"):
+        elif name in INT_COLUMNS:
             t = pa.int64()
         else:
             t = pa.float64()
