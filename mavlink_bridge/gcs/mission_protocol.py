@@ -30,11 +30,20 @@ MISSION_REQUEST) is answered with MISSION_ITEM_INT, statelessly, so a lost messa
 the client a retry, and a client that sends no final ACK (MAVProxy) leaves nothing pending. The
 items go back exactly as they were uploaded (same wire numbering, same integers and floats).
 
-Mission types: only MAV_MISSION_TYPE_MISSION is stored. Fence and rally lists download as empty
-(MISSION_COUNT 0, so QGroundControl's start-up download succeeds); an upload of a non-empty
-fence or rally list is refused with MAV_MISSION_UNSUPPORTED, an empty one and a clear are
-ACCEPTED (there is nothing to store). Partial lists (MISSION_WRITE_PARTIAL_LIST,
-MISSION_REQUEST_PARTIAL_LIST) are answered MAV_MISSION_UNSUPPORTED.
+Mission types: MAV_MISSION_TYPE_MISSION (0), _FENCE (1) and _RALLY (2), each with its own
+list, uploaded, downloaded and cleared the same way (one upload at a time, of any type). Fence
+items are MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION / _EXCLUSION (5001 / 5002, param1 the
+polygon's vertex count) and MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION / _EXCLUSION (5003 / 5004,
+param1 the radius), checked as a whole when the last one arrives
+(``uautopilot.mission.geofence.fence_from_items``: counts, >= 3 vertices, no crossing edges);
+rally items are MAV_CMD_NAV_RALLY_POINT (5100). Double-buffered like the mission: the new
+fence or rally list replaces the active one only with the final MISSION_ACK ACCEPTED
+(``fence`` / ``rally_points``, ``fence_version`` / ``rally_version`` change then). A mission
+with an item outside the active fence is refused at upload with MAV_MISSION_DENIED and a
+STATUSTEXT naming the item (PX4's feasibility check); a fence uploaded later does not unload
+a mission already accepted (PX4 neither). MISSION_CLEAR_ALL with MAV_MISSION_TYPE_ALL (255)
+clears all three. Partial lists (MISSION_WRITE_PARTIAL_LIST, MISSION_REQUEST_PARTIAL_LIST) are
+answered MAV_MISSION_UNSUPPORTED.
 
 Numbering. ``uautopilot.mission.model.Mission`` keeps home apart and numbers items 1..N. On the wire
 two conventions arrive:
@@ -65,8 +74,11 @@ from dataclasses import dataclass, fields
 from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.telemetry import statustext
 from uautopilot.errors import InvalidInputError
+from uautopilot.mission.feasibility import MAX_MISSION_ITEMS, NO_LIMITS, check_feasibility
+from uautopilot.mission.geofence import FenceItem, LocalFence, fence_from_items, fence_to_items
 from uautopilot.mission.model import (
     GLOBAL_FRAMES,
+    GeoFence,
     HomePosition,
     MavCmd,
     MavFrame,
@@ -74,15 +86,23 @@ from uautopilot.mission.model import (
     Mission,
     MissionError,
     MissionItem,
+    RallyPoint,
     check_item_in_mission,
 )
+from uautopilot.mission.rally import RALLY_POINT_CMD, rally_point_from_item
 
 #: MISSION_ITEM_INT x / y value meaning "not given" (MAVLink); read as NaN.
 INT32_MAX = 2**31 - 1
 _UINT16_MAX = 65535
 
 MISSION_TYPE = mavlink.MAV_MISSION_TYPE_MISSION
-_EMPTY_TYPES = frozenset({mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY})
+FENCE_TYPE = mavlink.MAV_MISSION_TYPE_FENCE
+RALLY_TYPE = mavlink.MAV_MISSION_TYPE_RALLY
+_TYPES = (MISSION_TYPE, FENCE_TYPE, RALLY_TYPE)
+_TYPE_NAMES = {MISSION_TYPE: "Mission", FENCE_TYPE: "Fence", RALLY_TYPE: "Rally"}
+#: the most fence items and rally points an upload may have (ours: PX4 sizes them by board)
+MAX_FENCE_ITEMS = 256
+MAX_RALLY_POINTS = 64
 
 
 def addressed_to(msg, system_id: int, component_id: int) -> bool:
@@ -143,7 +163,7 @@ class WireItem:
             z=float(msg.z),
         )
 
-    def to_message(self, seq: int, target: tuple[int, int]):
+    def to_message(self, seq: int, target: tuple[int, int], mission_type: int = MISSION_TYPE):
         """MISSION_ITEM_INT at wire ``seq`` addressed to ``target`` (system, component)."""
         return mavlink.MAVLink_mission_item_int_message(
             target[0],
@@ -160,7 +180,7 @@ class WireItem:
             self.x,
             self.y,
             self.z,
-            MISSION_TYPE,
+            mission_type,
         )
 
     def coordinates(self) -> tuple[float, float]:
@@ -192,6 +212,28 @@ class WireItem:
             y=y,
             z=self.z,
         )
+
+    def to_fence_item(self, seq: int) -> FenceItem:
+        """This fence item (its x, y read as degrees whatever the frame says)."""
+        lat, lon = (math.nan if v == INT32_MAX else v / 1e7 for v in (self.x, self.y))
+        return FenceItem(seq, self.command, self.param1, lat, lon)
+
+    def to_rally_point(self, seq: int) -> RallyPoint:
+        """This rally item as RallyPoint (MissionError if it is not one)."""
+        lat, lon = (math.nan if v == INT32_MAX else v / 1e7 for v in (self.x, self.y))
+        return rally_point_from_item(seq, self.command, self.frame, lat, lon, self.z)
+
+    @classmethod
+    def fence(cls, item: FenceItem) -> WireItem:
+        """The wire form of a fence item (MAV_FRAME_GLOBAL, as QGroundControl sends them)."""
+        return cls(MavFrame.GLOBAL, item.command, 0, 1, item.param1, 0.0, 0.0, 0.0,
+                   round(item.lat_deg * 1e7), round(item.lon_deg * 1e7), 0.0)  # fmt: skip
+
+    @classmethod
+    def rally(cls, point: RallyPoint) -> WireItem:
+        """The wire form of a rally point."""
+        return cls(point.frame, RALLY_POINT_CMD, 0, 1, 0.0, 0.0, 0.0, 0.0,
+                   round(point.lat_deg * 1e7), round(point.lon_deg * 1e7), point.alt_m)  # fmt: skip
 
     def is_home(self) -> bool:
         """True if this item, at wire seq 0, is a WPL home line (see the module docstring)."""
@@ -233,12 +275,23 @@ class SetCurrentResult:
     messages: list
 
 
+def fence_wire(fence: GeoFence) -> list[WireItem]:
+    """A GeoFence as the fence items a ground station uploads."""
+    return [WireItem.fence(item) for item in fence_to_items(fence)]
+
+
+def rally_wire(points) -> list[WireItem]:
+    """Rally points as the rally items a ground station uploads."""
+    return [WireItem.rally(p) for p in points]
+
+
 @dataclass
 class _Upload:
     sender: tuple[int, int]
     count: int
     wire: list[WireItem]
     items: list[MissionItem]
+    mission_type: int = MISSION_TYPE
     has_home_item: bool = False
     requests: int = 0  # requests sent for the expected seq
     last_request_wall: float = 0.0
@@ -253,6 +306,7 @@ class _FinalAck:
     sender: tuple[int, int]
     seq: int
     result: int
+    mission_type: int = MISSION_TYPE
 
 
 class MissionProtocol:
@@ -262,13 +316,15 @@ class MissionProtocol:
     home: the vehicle's home if already known (``set_home`` later otherwise).
     request_timeout_s: wall time before an unanswered MISSION_REQUEST_INT is sent again.
     max_requests_per_item: requests for one item before the upload is abandoned.
-    max_items: the most wire items an upload may have (more: MAV_MISSION_NO_SPACE).
+    max_items: the most wire items a mission upload may have (more: MAV_MISSION_NO_SPACE);
+        MAX_FENCE_ITEMS and MAX_RALLY_POINTS for the other types.
 
     For the runtime: ``active_mission`` (None when there is no mission or no home yet),
     ``mission_version`` (changes whenever the active mission does), ``set_home``,
     ``take_requested_current`` (an item the ground station asked to fly next), the progress
     messages ``mission_current_msg`` / ``item_reached_msg``, and ``set_current`` for the
-    commander's MAV_CMD_DO_SET_MISSION_CURRENT.
+    commander's MAV_CMD_DO_SET_MISSION_CURRENT; ``fence`` / ``fence_version`` and
+    ``rally_points`` / ``rally_version`` for the geofence and RTL.
     """
 
     HANDLES = frozenset(
@@ -295,7 +351,7 @@ class MissionProtocol:
         home: HomePosition | None = None,
         request_timeout_s: float = 0.3,
         max_requests_per_item: int = 5,
-        max_items: int = 500,
+        max_items: int = MAX_MISSION_ITEMS,
         validator: Callable[[Mission], None] | None = None,
     ):
         if not (isinstance(request_timeout_s, int | float) and request_timeout_s > 0):
@@ -327,6 +383,10 @@ class MissionProtocol:
         self._current: int | None = None
         self._state = mavlink.MISSION_STATE_NOT_STARTED
         self._requested_current: int | None = None
+        self._lists: dict[int, tuple[WireItem, ...]] = {FENCE_TYPE: (), RALLY_TYPE: ()}
+        self._fence = GeoFence()
+        self._rally: tuple[RallyPoint, ...] = ()
+        self._list_versions = {FENCE_TYPE: 0, RALLY_TYPE: 0}
 
     # -- what the runtime reads -----------------------------------------------------------
 
@@ -359,6 +419,26 @@ class MissionProtocol:
     @property
     def home(self) -> HomePosition | None:
         return self._home
+
+    @property
+    def fence(self) -> GeoFence:
+        """The active geofence (no shapes: none)."""
+        return self._fence
+
+    @property
+    def fence_version(self) -> int:
+        """Increments on every accepted fence upload or clear."""
+        return self._list_versions[FENCE_TYPE]
+
+    @property
+    def rally_points(self) -> tuple[RallyPoint, ...]:
+        """The active rally points."""
+        return self._rally
+
+    @property
+    def rally_version(self) -> int:
+        """Increments on every accepted rally upload or clear."""
+        return self._list_versions[RALLY_TYPE]
 
     @property
     def upload_in_progress(self) -> bool:
@@ -511,10 +591,10 @@ class MissionProtocol:
             return [self._request(up, now_wall)]
         self._upload = None
         return [
-            self._ack(up.sender, MavMissionResult.OPERATION_CANCELLED),
+            self._ack(up.sender, MavMissionResult.OPERATION_CANCELLED, up.mission_type),
             *self._warn(
-                f"Mission upload timed out ({self._kept()}): no item {up.expected} of "
-                f"{up.count} after {up.requests} requests"
+                f"{_TYPE_NAMES[up.mission_type]} upload timed out ({self._kept(up.mission_type)})"
+                f": no item {up.expected} of {up.count} after {up.requests} requests"
             ),
         ]
 
@@ -523,19 +603,18 @@ class MissionProtocol:
     def _on_count(self, msg, sender, now_wall: float) -> list:
         mission_type = msg.mission_type
         count = int(msg.count)
-        if mission_type != MISSION_TYPE:
-            if count == 0 and mission_type in _EMPTY_TYPES:
-                return [self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
+        if mission_type not in _TYPES:
             return [
                 self._ack(sender, MavMissionResult.UNSUPPORTED, mission_type),
-                *self._warn(f"mission type {mission_type} is not supported (no fence or rally)"),
+                *self._warn(f"mission type {mission_type} is not supported: 0, 1 or 2"),
             ]
+        name = _TYPE_NAMES[mission_type]
         busy = self._upload
         if busy is not None and busy.sender != sender:
             # another station is mid-upload: refuse the newcomer, say why, leave the first
             # transfer alone (PX4 answers a second partner the same way)
             return [
-                self._ack(sender, MavMissionResult.DENIED),
+                self._ack(sender, MavMissionResult.DENIED, mission_type),
                 *self._warn(
                     f"mission upload refused: system {busy.sender[0]} is uploading "
                     f"({busy.expected}/{busy.count} items); try again when it is done"
@@ -545,29 +624,37 @@ class MissionProtocol:
         restarted = self._upload is not None and self._upload.expected > 0
         self._upload = None
         if count == 0:
-            self._clear()
-            return [self._ack(sender, MavMissionResult.ACCEPTED)]
-        if count > self.max_items:
+            self._clear(mission_type)
+            return [self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
+        limit = {MISSION_TYPE: self.max_items, FENCE_TYPE: MAX_FENCE_ITEMS}.get(
+            mission_type, MAX_RALLY_POINTS
+        )
+        if count > limit:
             return [
-                self._ack(sender, MavMissionResult.NO_SPACE),
-                *self._warn(f"Mission of {count} items refused: at most {self.max_items}"),
+                self._ack(sender, MavMissionResult.NO_SPACE, mission_type),
+                *self._warn(f"{name} of {count} items refused: at most {limit}"),
             ]
         self._final_ack = None
-        self._upload = _Upload(sender=sender, count=count, wire=[], items=[])
+        self._upload = _Upload(
+            sender=sender, count=count, wire=[], items=[], mission_type=mission_type
+        )
         out = [self._request(self._upload, now_wall)]
         if restarted:
-            out += statustext(mavlink.MAV_SEVERITY_INFO, "Mission upload restarted")
+            out += statustext(mavlink.MAV_SEVERITY_INFO, f"{name} upload restarted")
         return out
 
     def _on_item(self, msg, sender, now_wall: float) -> list:
         up = self._upload
         seq = int(msg.seq)
-        if getattr(msg, "mission_type", MISSION_TYPE) != MISSION_TYPE:
-            return []
-        if up is None or sender != up.sender:
+        mission_type = getattr(msg, "mission_type", MISSION_TYPE)
+        if up is None or sender != up.sender or mission_type != up.mission_type:
             last = self._final_ack
-            if up is None and last is not None and last.sender == sender and last.seq == seq:
-                return [self._ack(sender, last.result)]  # our final ACK was lost
+            if (
+                up is None
+                and last is not None
+                and (last.sender, last.seq, last.mission_type) == (sender, seq, mission_type)
+            ):
+                return [self._ack(sender, last.result, mission_type)]  # our final ACK was lost
             return []
         if seq < up.expected:
             return []  # a retransmission of an item we have
@@ -577,7 +664,11 @@ class MissionProtocol:
             return [self._request(up, now_wall)]
         try:
             wire = WireItem.from_message(msg)
-            if seq == 0 and wire.is_home():
+            if mission_type == FENCE_TYPE:
+                wire.to_fence_item(seq)  # the whole fence is checked at the end
+            elif mission_type == RALLY_TYPE:
+                wire.to_rally_point(seq)
+            elif seq == 0 and wire.is_home():
                 x, y = wire.coordinates()
                 HomePosition(lat_deg=x, lon_deg=y, alt_amsl_m=wire.z)  # validates
                 up.has_home_item = True
@@ -596,6 +687,8 @@ class MissionProtocol:
         return self._finish(up)
 
     def _finish(self, up: _Upload) -> list:
+        if up.mission_type != MISSION_TYPE:
+            return self._finish_list(up)
         items = tuple(up.items)
         last = up.count - 1
         if self._home is not None and items:
@@ -608,6 +701,11 @@ class MissionProtocol:
                     self.validator(mission)
                 except MissionError as exc:  # the vehicle cannot fly it: the item and reason
                     return self._fail(up, last, exc, whole=True)
+            if self._fence.shapes:
+                try:  # PX4's checkGeofence: every item inside the active fence
+                    check_feasibility(mission, NO_LIMITS, LocalFence(self._fence, self._home))
+                except MissionError as exc:
+                    return self._fail(up, last, exc, whole=True)
         self._upload = None
         self._install(tuple(up.wire), items, up.has_home_item)
         self._final_ack = _FinalAck(up.sender, last, MavMissionResult.ACCEPTED)
@@ -617,24 +715,50 @@ class MissionProtocol:
             *statustext(mavlink.MAV_SEVERITY_INFO, f"Mission accepted: {len(items)} items{note}"),
         ]
 
+    def _finish_list(self, up: _Upload) -> list:
+        """The end of a fence or rally upload: checked as a whole, then made active."""
+        kind, wire = up.mission_type, tuple(up.wire)
+        try:
+            if kind == FENCE_TYPE:
+                fence = fence_from_items([w.to_fence_item(k) for k, w in enumerate(wire)])
+                what = f"{fence.shapes} shapes"
+            else:
+                rally = tuple(w.to_rally_point(k) for k, w in enumerate(wire))
+                what = f"{len(rally)} points"
+        except MissionError as exc:
+            return self._fail(up, exc.seq if exc.seq is not None else up.count - 1, exc)
+        self._upload = None
+        self._install_list(kind, wire)
+        if kind == FENCE_TYPE:
+            self._fence = fence
+        else:
+            self._rally = rally
+        self._final_ack = _FinalAck(up.sender, up.count - 1, MavMissionResult.ACCEPTED, kind)
+        return [
+            self._ack(up.sender, MavMissionResult.ACCEPTED, kind),
+            *statustext(mavlink.MAV_SEVERITY_INFO, f"{_TYPE_NAMES[kind]} accepted: {what}"),
+        ]
+
     def _fail(self, up: _Upload, seq: int, exc: MissionError, whole: bool = False) -> list:
         self._upload = None
         result = exc.mav_mission_result
-        self._final_ack = _FinalAck(up.sender, seq, result)
+        kind = up.mission_type
+        self._final_ack = _FinalAck(up.sender, seq, result, kind)
+        name, kept = _TYPE_NAMES[kind], self._kept(kind)
         if whole:  # the vehicle's check of the whole mission (its text names the item)
-            text = f"Mission rejected ({self._kept()}): {exc}"
+            text = f"{name} rejected ({kept}): {exc}"
         else:
             detail = exc.detail if exc.seq is not None else str(exc)
-            text = f"Mission rejected ({self._kept()}): wire item {seq}: {detail}"
+            text = f"{name} rejected ({kept}): wire item {seq}: {detail}"
         # the reason first: a ground station that stops at the ACK has already read it
-        return [*self._warn(text), self._ack(up.sender, result)]
+        return [*self._warn(text), self._ack(up.sender, result, kind)]
 
     def _on_request_list(self, msg, sender) -> list:
         mission_type = msg.mission_type
         if mission_type == MISSION_TYPE:
             count = len(self._wire)
-        elif mission_type in _EMPTY_TYPES:
-            count = 0
+        elif mission_type in self._lists:
+            count = len(self._lists[mission_type])
         else:
             return [self._ack(sender, MavMissionResult.UNSUPPORTED, mission_type)]
         return [mavlink.MAVLink_mission_count_message(sender[0], sender[1], count, mission_type)]
@@ -644,6 +768,9 @@ class MissionProtocol:
         seq = int(msg.seq)
         if mission_type == MISSION_TYPE and seq < len(self._wire):
             return [self._wire[seq].to_message(seq, sender)]
+        stored = self._lists.get(mission_type, ())
+        if seq < len(stored):
+            return [stored[seq].to_message(seq, sender, mission_type)]
         return [self._ack(sender, MavMissionResult.INVALID_SEQUENCE, mission_type)]
 
     def _on_ack(self, msg, sender) -> list:
@@ -651,25 +778,29 @@ class MissionProtocol:
         if up is None or sender != up.sender or msg.type == MavMissionResult.ACCEPTED:
             return []  # the end of a download, or nothing to do
         self._upload = None
+        name, kept = _TYPE_NAMES[up.mission_type], self._kept(up.mission_type)
         return self._warn(
-            f"Mission upload cancelled by the ground station ({self._kept()}), result {msg.type}"
+            f"{name} upload cancelled by the ground station ({kept}), result {msg.type}"
         )
 
     def _on_clear(self, msg, sender) -> list:
         mission_type = msg.mission_type
-        if mission_type in (MISSION_TYPE, mavlink.MAV_MISSION_TYPE_ALL):
-            out = []
-            busy = self._upload
-            if busy is not None and busy.sender != sender:  # the uploader is told, not ignored
-                out.append(self._ack(busy.sender, MavMissionResult.OPERATION_CANCELLED))
-                out += self._warn(f"mission upload of system {busy.sender[0]} cancelled: cleared")
+        every = mission_type == mavlink.MAV_MISSION_TYPE_ALL
+        if mission_type not in _TYPES and not every:
+            return [self._ack(sender, MavMissionResult.UNSUPPORTED, mission_type)]
+        out = []
+        busy = self._upload
+        if busy is not None and (every or busy.mission_type == mission_type):
+            if busy.sender != sender:  # the uploader is told, not ignored
+                out.append(
+                    self._ack(busy.sender, MavMissionResult.OPERATION_CANCELLED, busy.mission_type)
+                )
+                out += self._warn(f"upload of system {busy.sender[0]} cancelled: cleared")
             self._upload = None
             self._final_ack = None
-            self._clear()
-            return [*out, self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
-        if mission_type in _EMPTY_TYPES:
-            return [self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
-        return [self._ack(sender, MavMissionResult.UNSUPPORTED, mission_type)]
+        for kind in _TYPES if every else (mission_type,):
+            self._clear(kind)
+        return [*out, self._ack(sender, MavMissionResult.ACCEPTED, mission_type)]
 
     # -- helpers --------------------------------------------------------------------------
 
@@ -687,19 +818,33 @@ class MissionProtocol:
         self._requested_current = None
         self._version += 1
 
-    def _clear(self) -> None:
-        self._install((), (), has_home_item=False)
+    def _install_list(self, mission_type: int, wire: tuple[WireItem, ...]) -> None:
+        self._lists[mission_type] = wire
+        self._list_versions[mission_type] += 1
 
-    def _kept(self) -> str:
-        if self._items:
-            return f"previous mission ({len(self._items)} items) kept"
-        return "no mission loaded"
+    def _clear(self, mission_type: int = MISSION_TYPE) -> None:
+        if mission_type == MISSION_TYPE:
+            self._install((), (), has_home_item=False)
+            return
+        self._install_list(mission_type, ())
+        if mission_type == FENCE_TYPE:
+            self._fence = GeoFence()
+        else:
+            self._rally = ()
+
+    def _kept(self, mission_type: int = MISSION_TYPE) -> str:
+        if mission_type == MISSION_TYPE:
+            n = len(self._items)
+        else:
+            n = len(self._lists[mission_type])
+        name = _TYPE_NAMES[mission_type].lower()
+        return f"previous {name} ({n} items) kept" if n else f"no {name} loaded"
 
     def _request(self, up: _Upload, now_wall: float):
         up.requests += 1
         up.last_request_wall = now_wall
         return mavlink.MAVLink_mission_request_int_message(
-            up.sender[0], up.sender[1], up.expected, MISSION_TYPE
+            up.sender[0], up.sender[1], up.expected, up.mission_type
         )
 
     @staticmethod

@@ -10,7 +10,15 @@ quadrotor stack's ``validate``, before the MISSION_ACK), so the two never disagr
 - every item altitude at least 0 m above home (a waypoint or loiter at -50 m was flown and the
   flight sat there until its timeout) and at most ``max_altitude_m`` above home (0: no limit);
 - every item with a position at most ``max_distance_m`` from home horizontally (0: no limit;
-  PX4's GF_MAX_HOR_DIST, 0 by default there and here).
+  PX4's GF_MAX_HOR_DIST, 0 by default there and here);
+- every item with a position inside the geofence, if one is given (``LocalFence``: PX4's
+  ``checkGeofence`` refuses a mission with an item outside it);
+- at most MAX_MISSION_ITEMS items (else MAV_MISSION_NO_SPACE).
+
+MAX_MISSION_ITEMS is the one item limit: the MAVLink upload refuses a MISSION_COUNT above it
+(``mavlink_bridge.gcs.mission_protocol``) and ``uautopilot fly`` refuses a file with more (a
+5,000-item file was flown by ``fly`` and refused by ``sitl``). 2,000 is PX4's
+NUM_MISSIONS_SUPPORTED (dataman) on boards that are not memory-constrained.
 
 Every problem is listed in one MissionError, each naming the item, its command and the limit.
 """
@@ -20,7 +28,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uautopilot.mission.model import MavCmd, Mission, MissionError, command_name, to_local
+from uautopilot.mission.geofence import LocalFence
+from uautopilot.mission.model import (
+    MavCmd,
+    MavMissionResult,
+    Mission,
+    MissionError,
+    command_name,
+    to_local,
+)
+
+#: the most items a mission may have, in ``fly`` and over MAVLink alike (module docstring)
+MAX_MISSION_ITEMS = 2000
 
 #: the items the vehicle flies to (a region of interest or a home may lie anywhere)
 _FLOWN = frozenset(
@@ -47,11 +66,22 @@ class FeasibilityLimits:
 
 
 DEFAULT_LIMITS = FeasibilityLimits()
+#: no distance or altitude limit (a check of the fence alone)
+NO_LIMITS = FeasibilityLimits(0.0, 0.0, 0.0)
 
 
-def check_feasibility(mission: Mission, limits: FeasibilityLimits = DEFAULT_LIMITS) -> None:
-    """Raise MissionError listing every reason ``mission`` cannot be flown from its home."""
+def check_feasibility(
+    mission: Mission, limits: FeasibilityLimits = DEFAULT_LIMITS, fence: LocalFence | None = None
+) -> None:
+    """Raise MissionError listing every reason ``mission`` cannot be flown from its home
+    (inside ``fence``, if given: its result is then MAV_MISSION_DENIED, as PX4's)."""
+    if len(mission.items) > MAX_MISSION_ITEMS:
+        raise MissionError(
+            f"mission of {len(mission.items)} items: at most {MAX_MISSION_ITEMS}; split it",
+            result=MavMissionResult.NO_SPACE,
+        )
     problems: list[str] = []
+    fenced = False
     first_seen = False
     for local in to_local(mission).items:
         item = local.item
@@ -73,6 +103,11 @@ def check_feasibility(mission: Mission, limits: FeasibilityLimits = DEFAULT_LIMI
                     f"{what} is {distance:,.0f} m from home, over GF_MAX_HOR_DIST "
                     f"{limits.max_distance_m:g} m"
                 )
+        if fence is not None and local.north_m is not None and local.east_m is not None:
+            reason = fence.shape_violation(local.north_m, local.east_m)
+            if reason is not None:
+                fenced = True
+                problems.append(f"{what} is outside the geofence: {reason}")
         if local.down_m is not None:
             height = -local.down_m
             if height < 0:
@@ -84,4 +119,7 @@ def check_feasibility(mission: Mission, limits: FeasibilityLimits = DEFAULT_LIMI
                 )
     if problems:
         shown = problems[:5] + ([f"and {len(problems) - 5} more"] if len(problems) > 5 else [])
-        raise MissionError("mission not flyable from its home: " + "; ".join(shown))
+        raise MissionError(
+            "mission not flyable from its home: " + "; ".join(shown),
+            result=MavMissionResult.DENIED if fenced else None,
+        )

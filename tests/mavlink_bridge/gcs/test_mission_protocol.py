@@ -537,16 +537,8 @@ def test_legacy_mission_item_with_float_degrees_is_accepted():
     assert got[1].x == INT32_MAX and got[1].y == INT32_MAX
 
 
-def test_fence_and_rally_are_empty_and_uploads_of_them_unsupported():
+def test_partial_lists_are_unsupported():
     proto = MissionProtocol(home=HOME)
-    for kind in (mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY):
-        (count,) = send(proto, mavlink.MAVLink_mission_request_list_message(1, 1, kind))
-        assert (count.count, count.mission_type) == (0, kind)
-        ack = final_ack(send(proto, mavlink.MAVLink_mission_count_message(1, 1, 3, kind)))
-        assert (ack.type, ack.mission_type) == (MavMissionResult.UNSUPPORTED, kind)
-        ack = final_ack(send(proto, mavlink.MAVLink_mission_count_message(1, 1, 0, kind)))
-        assert (ack.type, ack.mission_type) == (MavMissionResult.ACCEPTED, kind)
-    assert not proto.upload_in_progress and proto.mission_version == 0
     partial = mavlink.MAVLink_mission_write_partial_list_message(1, 1, 0, 2, 0)
     assert final_ack(send(proto, partial)).type == MavMissionResult.UNSUPPORTED
 
