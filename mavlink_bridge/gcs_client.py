@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass, field
 
 from mavlink_bridge.framing import mavlink
-from mavlink_bridge.gcs.mission_protocol import WireItem
+from mavlink_bridge.gcs.mission_protocol import WireItem, fence_wire, rally_wire
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.link import Link, LossModel
 from mavlink_bridge.signing import Signing
@@ -138,17 +138,32 @@ class GroundStation:
 
     def upload(self, mission: Mission, *, resend_s: float = 0.5) -> None:
         """Upload with the mission protocol; raises VehicleError with the vehicle's result.
+        A mission with a geofence or rally points (a .plan's) uploads them first (mission
+        types 1 and 2), so the vehicle checks the mission against its fence.
 
         On a lossy link the vehicle re-requests a lost item itself; what only the ground
         station can repeat is its own last message: the MISSION_COUNT when no request comes,
         the last item when the final MISSION_ACK does not come (the vehicle acknowledges a
         repeated last item again). Either is resent after ``resend_s`` without a request.
         """
+        if mission.fence.shapes:
+            self.upload_list(fence_wire(mission.fence), mavlink.MAV_MISSION_TYPE_FENCE, resend_s)
+        if mission.rally_points:
+            self.upload_list(
+                rally_wire(mission.rally_points), mavlink.MAV_MISSION_TYPE_RALLY, resend_s
+            )
         wire = [
             WireItem.from_message(_item_int(item, seq)) for seq, item in enumerate(mission.items)
         ]
+        self.upload_list(wire, mavlink.MAV_MISSION_TYPE_MISSION, resend_s)
+
+    def upload_list(self, wire: list[WireItem], mission_type: int, resend_s: float = 0.5) -> None:
+        """Upload ``wire`` items as ``mission_type`` (0 mission, 1 fence, 2 rally)."""
+        what = {0: "mission", 1: "geofence", 2: "rally points"}[mission_type]
         texts_before = len(self.progress.statustext)
-        last_sent = mavlink.MAVLink_mission_count_message(self.vehicle_id, 1, len(wire), 0)
+        last_sent = mavlink.MAVLink_mission_count_message(
+            self.vehicle_id, 1, len(wire), mission_type
+        )
         self.link.send(last_sent)
         sent_last_item = not wire
         now = time.monotonic()
@@ -159,23 +174,29 @@ class GroundStation:
                 resend_at = now + resend_s
             for msg in self._pump(0.05):
                 kind = msg.get_type()
-                if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and msg.seq < len(wire):
-                    last_sent = wire[msg.seq].to_message(msg.seq, (self.vehicle_id, 1))
+                if (
+                    kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST")
+                    and msg.seq < len(wire)
+                    and msg.mission_type == mission_type
+                ):
+                    last_sent = wire[msg.seq].to_message(
+                        msg.seq, (self.vehicle_id, 1), mission_type
+                    )
                     self.link.send(last_sent)
                     sent_last_item |= msg.seq == len(wire) - 1
                     now = time.monotonic()
                     deadline, resend_at = now + self.timeout_s, now + resend_s
-                elif kind == "MISSION_ACK" and msg.mission_type == mavlink.MAV_MISSION_TYPE_MISSION:
+                elif kind == "MISSION_ACK" and msg.mission_type == mission_type:
                     if msg.type == mavlink.MAV_MISSION_ACCEPTED:
                         if sent_last_item:
                             return
                         continue  # a late repeat of an earlier transfer's ACK
                     name = mavlink.enums["MAV_MISSION_RESULT"][msg.type].name
                     raise VehicleError(
-                        f"{self.vehicle_name} refused the mission: {name}; "
+                        f"{self.vehicle_name} refused the {what}: {name}; "
                         f"{self._reason_since(texts_before)}"
                     )
-        raise VehicleError(f"{self.vehicle_name} stopped answering during the mission upload")
+        raise VehicleError(f"{self.vehicle_name} stopped answering during the {what} upload")
 
     def _reason_since(self, first: int, settle_s: float = 0.3, limit_s: float = 2.0) -> str:
         """The STATUSTEXT the vehicle sent from ``progress.statustext[first]`` on, waiting

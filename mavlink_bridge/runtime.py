@@ -22,6 +22,15 @@ U-state-space cascade, or the F-16's navigator and autopilot (HEARTBEAT MAV_TYPE
 missions checked at upload with ``check_f16_mission``). The stack's ``guidance`` is the
 commander's ``Vehicle``. ``uautopilot run`` (``uautopilot.cli.run``) is the command line.
 
+Geofence (``uautopilot.mission.geofence``): the fence the mission protocol holds (mission type
+1) with GF_MAX_HOR_DIST / GF_MAX_VER_DIST is checked every step while armed and in the air
+(``GeofenceMonitor``, GF_PREDICT: the braking point at MPC_ACC_HOR); a breach is told
+(STATUSTEXT CRITICAL) and answered with GF_ACTION through the commander (hold, return, land;
+warn: the text only), and SYS_STATUS's MAV_SYS_STATUS_GEOFENCE health bit is cleared while
+outside. Offboard targets outside it are ignored (``OffboardReceiver.fence``). Rally points
+(mission type 2) go to the guidance, whose RTL lands at the nearest one if it is nearer
+than home.
+
 Observers: ``observers`` are called after each step with ``(time_usec, state, command,
 guidance output, stack, dt)`` (the controller log of ``--rrd`` is one, built by the caller).
 """
@@ -48,6 +57,7 @@ from mavlink_bridge.gcs.parameters import (
     ParameterTable,
     battery_levels,
     default_specs,
+    geofence_action,
 )
 from mavlink_bridge.gcs.telemetry import Telemetry, VehicleSnapshot, statustext
 from mavlink_bridge.hil.vehicles import CODECS
@@ -56,7 +66,8 @@ from mavlink_bridge.signing import Signing, SignMode
 from mavlink_bridge.sim_link import SimulatorLink, SimulatorLinkError
 from mavlink_bridge.tlog import TlogWriter
 from uautopilot.errors import InvalidInputError
-from uautopilot.mission.model import DEFAULT_HOME, HomePosition
+from uautopilot.mission.geofence import GeofenceAction, GeofenceMonitor, LocalFence
+from uautopilot.mission.model import DEFAULT_HOME, GeoFence, HomePosition
 from uautopilot.vehicles.events import (
     CurrentItemChanged,
     ItemReached,
@@ -81,6 +92,13 @@ _CHARGE_STATES = {
     BatteryLevel.LOW: mavlink.MAV_BATTERY_CHARGE_STATE_LOW,
     BatteryLevel.CRITICAL: mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL,
     BatteryLevel.EMERGENCY: mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY,
+}
+
+#: GF_ACTION -> what the commander does (WARN: the STATUSTEXT only)
+_FENCE_ACTIONS = {
+    GeofenceAction.HOLD: FailsafeAction.HOLD,
+    GeofenceAction.RETURN: FailsafeAction.RETURN,
+    GeofenceAction.LAND: FailsafeAction.LAND,
 }
 
 _ACTIONS = {
@@ -173,9 +191,7 @@ class AutopilotRuntime:
         )
         self.hil = CODECS[spec.name](cfg.home, params=cfg.controller_params)
         sid = cfg.system_id
-        self.missions = MissionProtocol(
-            home=cfg.home, validator=self.stack.validate, system_id=sid
-        )
+        self.missions = MissionProtocol(home=cfg.home, validator=self.stack.validate, system_id=sid)
         self.params = ParameterTable(
             default_specs(cfg.navigator, CascadeGains(dt=self.dt), cfg.authority), system_id=sid
         )
@@ -199,6 +215,10 @@ class AutopilotRuntime:
         self.battery = Battery(spec.battery) if spec.battery is not None else None
         self.battery_levels = BatteryLevels()
         self._battery_level = BatteryLevel.OK
+        self.fence_action = GeofenceAction.HOLD
+        self.geofence = GeofenceMonitor(LocalFence(self.missions.fence, cfg.home))
+        self._fence_version = self.missions.fence_version
+        self._rally_version = self.missions.rally_version
         self._apply_params(self.params.take_changes())
         self._tlog = TlogWriter(cfg.tlog_path) if cfg.tlog_path else None
         self._observers = tuple(cfg.observers)
@@ -268,6 +288,7 @@ class AutopilotRuntime:
             u, g = stack.step(x, self.dt, self.offboard.setpoint)  # 3.-5. guidance, control, gate
             self.sim.send(self.hil.encode_actuators(u, step.time_usec, g.armed))  # 6. actuators
             out += self._report(g)
+            out += self._check_fence(x, g)
             if self.battery is not None:
                 out += self._drain(u)
             self.telemetry.update(self._snapshot(t_sim, x, u, g))
@@ -345,6 +366,12 @@ class AutopilotRuntime:
         if self.missions.mission_version != self._mission_version:
             self._mission_version = self.missions.mission_version
             self.guidance.set_mission(self.missions.active_mission)
+        if self.missions.fence_version != self._fence_version:
+            self._fence_version = self.missions.fence_version
+            self._build_fence()
+        if self.missions.rally_version != self._rally_version:
+            self._rally_version = self.missions.rally_version
+            self.guidance.set_rally_points(self.missions.rally_points)
         seq = self.missions.take_requested_current()  # already an item number (1..N)
         if seq is not None:
             ok, reason = self.guidance.set_mission_current(seq)
@@ -365,6 +392,8 @@ class AutopilotRuntime:
         self.authority.gcs_sysids = (int(values["MAV_GCS_SYSID"]), int(values["MAV_GCS_SYSID_HI"]))
         self.signing.mode = SignMode(int(values["MAV_SIGN_MODE"]))
         self.commander.max_altitude_m = float(values["GF_MAX_VER_DIST"])
+        self.fence_action = geofence_action(values)
+        self._build_fence()
         self.offboard.limits = OffboardLimits(
             xy_speed_m_s=float(values["MPC_XY_VEL_MAX"]),
             up_speed_m_s=float(values["MPC_Z_VEL_MAX_UP"]),
@@ -381,6 +410,36 @@ class AutopilotRuntime:
             for text in self.stack.apply_params(values)
             for m in statustext(mavlink.MAV_SEVERITY_ERROR, text)
         ]
+
+    def _build_fence(self) -> None:
+        """The fence monitor from the active fence and the GF_* parameters (none: GF_ACTION 0)."""
+        values = self.params.values
+        on = self.fence_action is not GeofenceAction.NONE
+        limits = on and self.spec.fence_distance_limits
+        fence = LocalFence(
+            self.missions.fence if on else GeoFence(),
+            self.config.home,
+            max_hor_dist_m=float(values["GF_MAX_HOR_DIST"]) if limits else 0.0,
+            max_ver_dist_m=float(values["GF_MAX_VER_DIST"]) if limits else 0.0,
+        )
+        self.geofence = GeofenceMonitor(
+            fence,
+            predict=bool(int(values["GF_PREDICT"])),
+            brake_accel_m_s2=float(values["MPC_ACC_HOR"]),
+        )
+        self.offboard.fence = fence if fence.active else None
+
+    def _check_fence(self, x, g) -> list:
+        """A new breach: told, and GF_ACTION taken (module docstring)."""
+        breach = self.geofence.step(x[0:3], x[3:6], self.commander.armed and not g.landed)
+        if breach is None:
+            return []
+        what = "geofence breach predicted" if breach.predicted else "geofence breached"
+        out = statustext(mavlink.MAV_SEVERITY_CRITICAL, f"{what}: {breach.reason}")
+        action = _FENCE_ACTIONS.get(self.fence_action)
+        if action is not None:
+            out += self.commander.take_action(action, "geofence")
+        return out
 
     def _drain(self, u) -> list:
         """The battery drawn by this step's command; a new low-battery level is told and, in
@@ -440,6 +499,8 @@ class AutopilotRuntime:
             setpoint=sp if isinstance(sp := g.setpoint, PositionSetpointNed) else None,
             attitude_target=self.stack.attitude_target(),
             alpha_deg=self.stack.alpha_deg(x),
+            geofence=self.geofence.fence.active,
+            geofence_breached=self.geofence.breached,
             **self._battery_fields(),
         )
 

@@ -169,8 +169,9 @@ def fly_mission(
     controller = stack.controller
     guidance = stack.guidance
     plant = QuadrotorSim(cfg.plant_params, substeps=cfg.substeps, ground_z_m=0.0, wind=cfg.wind)
-    stack.validate(mission)  # PX4's feasibility checks, as the MAVLink upload runs them
+    stack.validate(mission)  # PX4's feasibility checks (and the plan's fence), as the upload
     guidance.set_mission(mission)
+    guidance.set_rally_points(mission.rally_points)  # RTL lands at the nearest (a .plan's)
     timeout = (
         cfg.timeout_s
         if cfg.timeout_s is not None

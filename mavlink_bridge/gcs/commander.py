@@ -289,10 +289,17 @@ class Commander:
         if not self._failsafe:
             self._failsafe = True
             self._epoch += 1
+        return self.take_action(action)
+
+    def take_action(self, action: FailsafeAction, label: str = "failsafe") -> list:
+        """Do ``action`` if armed and in the air (RETURN -> LAND -> HOLD fallbacks, a landing
+        never interrupted), without marking a failsafe: the geofence's breach action.
+        ``label`` starts the STATUSTEXT."""
+        action = FailsafeAction.parse(action)
         if action is FailsafeAction.NONE:
             return []
         if not self._armed or self.vehicle.is_landed():
-            return statustext(mavlink.MAV_SEVERITY_WARNING, "failsafe: on the ground, no action")
+            return statustext(mavlink.MAV_SEVERITY_WARNING, f"{label}: on the ground, no action")
         chain = {
             FailsafeAction.RETURN: (FlightMode.RTL, FlightMode.LAND, FlightMode.HOLD),
             FailsafeAction.LAND: (FlightMode.LAND, FlightMode.HOLD),
@@ -300,16 +307,16 @@ class Commander:
         }[action]
         if self._mode in (chain[0], FlightMode.LAND):  # a landing is never interrupted
             return statustext(
-                mavlink.MAV_SEVERITY_CRITICAL, f"failsafe: staying in {self._mode.name}"
+                mavlink.MAV_SEVERITY_CRITICAL, f"{label}: staying in {self._mode.name}"
             )
         reasons = []
         for mode in chain:
             ok, reason = self._request(mode)
             if ok:
                 self._set_mode(mode)
-                return statustext(mavlink.MAV_SEVERITY_CRITICAL, f"failsafe: {mode.name}")
+                return statustext(mavlink.MAV_SEVERITY_CRITICAL, f"{label}: {mode.name}")
             reasons.append(f"{mode.name} refused ({reason})")
-        return statustext(mavlink.MAV_SEVERITY_EMERGENCY, "failsafe: " + "; ".join(reasons))
+        return statustext(mavlink.MAV_SEVERITY_EMERGENCY, f"{label}: " + "; ".join(reasons))
 
     def clear_failsafe(self) -> list:
         """The link is back: the failsafe ends (the mode stays; the ground station decides)."""

@@ -15,7 +15,10 @@ Each axis is independent. Refused (STATUSTEXT, not applied, does not count as st
 acceleration-only setpoints, force setpoints (FORCE_SET with acceleration), nothing to fly,
 the PX4-specific bits 12..15 (takeoff/land/loiter/idle setpoint types), NaN or Inf in a used
 field, unsupported frames, latitude/longitude out of range, positions further than
-``MAX_DISTANCE_M`` from home.
+``MAX_DISTANCE_M`` from home, and a target outside the geofence (``fence``, the runtime's
+``LocalFence``: a target with north and east outside its shapes or GF_MAX_HOR_DIST, or with a
+down above GF_MAX_VER_DIST; the vehicle keeps flying the last accepted target, and holds when
+none comes for COM_OF_LOSS_T). Each refusal's STATUSTEXT is sent at most every 2 s.
 
 Frames:
     SET_POSITION_TARGET_LOCAL_NED: MAV_FRAME_LOCAL_NED (1), the NED frame with its origin at
@@ -61,6 +64,7 @@ from mavlink_bridge.gcs.telemetry import statustext
 from uautopilot.errors import InvalidInputError
 from uautopilot.frames import wrap_angle
 from uautopilot.geodesy import geodetic_to_ned
+from uautopilot.mission.geofence import LocalFence
 from uautopilot.mission.model import HomePosition
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
@@ -75,6 +79,8 @@ class OffboardLimits:
     up_speed_m_s: float
     down_speed_m_s: float
     accel_m_s2: float
+
+
 MAX_DISTANCE_M = 50_000.0  # horizontal distance of a target from home
 MAX_HEIGHT_M = 10_000.0  # |down| of a target
 
@@ -167,6 +173,8 @@ class OffboardReceiver:
         self._target: OffboardTarget | None = None
         #: OffboardLimits (None: targets handed to the controller as they come)
         self.limits: OffboardLimits | None = None
+        #: the geofence targets must lie in (None: none)
+        self.fence: LocalFence | None = None
         self.accepted = 0
         self.rejected = 0
         self._last_text: dict[str, float] = {}
@@ -287,6 +295,17 @@ class OffboardReceiver:
                 f"offboard setpoint: down = {position[2]:.0f} m; "
                 f"give |down| <= {MAX_HEIGHT_M:.0f} m"
             )
+        fence = self.fence
+        if fence is not None and fence.active:
+            n, e, d = position
+            if n is not None and e is not None:
+                reason = fence.violation(n, e, 0.0 if d is None else d)
+            else:
+                reason = None if d is None else fence.height_violation(d)
+            if reason is not None:
+                raise SetpointRejected(
+                    f"offboard setpoint outside the geofence ({reason}): ignored"
+                )
         return OffboardTarget(
             position_ned=position,
             velocity=velocity,
@@ -403,7 +422,8 @@ class OffboardReceiver:
             # the reference's own acceleration, fed forward (without it the cascade lagged and
             # overshot the limit by 1.4 m/s at the end of the acceleration)
             acceleration = tuple(
-                a if a is not None or t.position_ned[i] is None
+                a
+                if a is not None or t.position_ned[i] is None
                 else (self._ref_vel[i] - before[i]) / dt
                 for i, a in enumerate(acceleration)
             )

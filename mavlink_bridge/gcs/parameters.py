@@ -47,6 +47,7 @@ from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.authority import AuthorityConfig
 from mavlink_bridge.gcs.mission_protocol import addressed_to, sender_of, statustext
 from uautopilot.errors import DesignError, InvalidInputError
+from uautopilot.mission.geofence import GeofenceAction
 from uautopilot.vehicles.quadrotor.battery import (
     THESIS_BATTERY,
     BatteryLevels,
@@ -269,6 +270,12 @@ def default_specs(
               "Farthest mission item from home; 0: no limit (PX4's default)"),
         _spec("MIS_DIST_1WP", r, 900.0, 0.0, 100000.0, "m",
               "Farthest first waypoint from home (PX4's 900 m); 0: no limit"),
+        # geofence (read by the runtime: uautopilot.mission.geofence; PX4's names and defaults)
+        _spec("GF_ACTION", f, int(GeofenceAction.HOLD), 0, 5, "",
+              "Geofence breach action: 0 none, 1 warn, 2 hold, 3 return, 5 land (4, "
+              "terminate, refused)"),
+        _spec("GF_PREDICT", f, 1, 0, 1, "",
+              "Act on the predicted breach: where the vehicle would stop braking"),
         # who may command (read by the endpoint: authority.py, signing.py)
         _spec("MAV_GCS_SYSID", f, a.gcs_sysids[0], 1, 255, "",
               "Lowest ground-station system id obeyed (MAVSDK 245)"),
@@ -299,6 +306,8 @@ def consistent(values: ParamValues) -> None:
     names = values.names
     if "BAT_LOW_THR" in names:
         battery_levels(values)  # the thresholds in order
+    if "GF_ACTION" in names:
+        geofence_action(values)
     if "MAV_GCS_SYSID" in names and "MAV_GCS_SYSID_HI" in names:
         lo, hi = values["MAV_GCS_SYSID"], values["MAV_GCS_SYSID_HI"]
         if lo > hi:
@@ -321,6 +330,17 @@ def battery_levels(values: ParamValues) -> BatteryLevels:
         emergency=float(values["BAT_EMERGEN_THR"]),
         action=LowBatteryAction(int(values["COM_LOW_BAT_ACT"])),
     )
+
+
+def geofence_action(values: ParamValues) -> GeofenceAction:
+    """GF_ACTION of the table (InvalidInputError for 4, flight termination, not offered)."""
+    action = int(values["GF_ACTION"])
+    if action not in {int(a) for a in GeofenceAction}:
+        raise InvalidInputError(
+            f"GF_ACTION {action}: give 0 (none), 1 (warn), 2 (hold), 3 (return) or 5 (land); "
+            "flight termination (4) is not offered"
+        )
+    return GeofenceAction(action)
 
 
 def _param_id(raw) -> str:

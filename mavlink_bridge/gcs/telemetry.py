@@ -29,7 +29,9 @@ Conventions chosen here (the lead and other engineers rely on them):
   ok; GPS present and healthy -> global/local position ok) plus absolute pressure, AHRS,
   the control loops, motor outputs and battery are present, enabled and healthy; the
   MAV_SYS_STATUS_PREARM_CHECK bit is present and enabled, and healthy only while the
-  snapshot says ``armable`` (MAVSDK's ``is_armable``).
+  snapshot says ``armable`` (MAVSDK's ``is_armable``). MAV_SYS_STATUS_GEOFENCE is present
+  and enabled while a geofence is (``geofence``: shapes or GF_MAX_* limits), and healthy
+  unless the vehicle is outside it (``geofence_breached``), as PX4 reports it.
 - GPS_RAW_INT: fix 3D, 12 satellites (MAVSDK's fallback position check wants >= 8).
 - MISSION_CURRENT seq / total are in the WIRE numbering (what the mission protocol uploaded;
   see docs/mavlink.md §7, Numbering); total = UINT16_MAX when there is no mission (MAVLink).
@@ -95,6 +97,7 @@ class VehicleSnapshot:
         rad and rad/s (ATTITUDE_TARGET), or None; called only when the message is due.
     alpha_deg: angle of attack for a fixed wing (NAMED_VALUE_FLOAT "alpha", degrees: the common
         dialect has no angle-of-attack message), or None.
+    geofence, geofence_breached: a geofence is enabled; the vehicle is outside it now.
     """
 
     sim_time_s: float
@@ -119,6 +122,8 @@ class VehicleSnapshot:
     setpoint: PositionSetpointNed | None = None
     attitude_target: Callable[[], tuple[float, ...]] | None = None
     alpha_deg: float | None = None
+    geofence: bool = False
+    geofence_breached: bool = False
 
     def __post_init__(self) -> None:
         t = self.sim_time_s
@@ -375,10 +380,12 @@ def gps_raw_int(s: VehicleSnapshot):
 
 
 def sys_status(s: VehicleSnapshot):
-    health = _SENSORS | (_PREARM if s.armable else 0)
+    fence = mavlink.MAV_SYS_STATUS_GEOFENCE if s.geofence else 0
+    present = _SENSORS | _PREARM | fence
+    health = _SENSORS | (_PREARM if s.armable else 0) | (0 if s.geofence_breached else fence)
     return mavlink.MAVLink_sys_status_message(
-        onboard_control_sensors_present=_SENSORS | _PREARM,
-        onboard_control_sensors_enabled=_SENSORS | _PREARM,
+        onboard_control_sensors_present=present,
+        onboard_control_sensors_enabled=present,
         onboard_control_sensors_health=health,
         load=0,
         voltage_battery=_clip_int(s.battery_voltage_v * 1e3, 0, UINT16_MAX - 1),

@@ -42,6 +42,17 @@ from uautopilot.mission.model import (
 )
 
 
+class GeofenceAction(IntEnum):
+    """GF_ACTION, PX4's numbering (4, flight termination, is not offered: PX4 keeps it behind
+    a circuit breaker, and a simulated vehicle has nothing to terminate to)."""
+
+    NONE = 0
+    WARN = 1
+    HOLD = 2
+    RETURN = 3
+    LAND = 5
+
+
 class FenceCmd(IntEnum):
     """The commands of MAV_MISSION_TYPE_FENCE (1) items."""
 
@@ -276,9 +287,13 @@ class LocalFence:
         distance = math.hypot(north, east)
         if 0 < self.max_hor_dist_m < distance:
             return f"{distance:.0f} m from home, over GF_MAX_HOR_DIST {self.max_hor_dist_m:g} m"
+        return self.height_violation(down) or self.shape_violation(north, east)
+
+    def height_violation(self, down: float) -> str | None:
+        """Why a point ``down`` m below home is too high (GF_MAX_VER_DIST), or None."""
         if 0 < self.max_ver_dist_m < -down:
             return f"{-down:.0f} m above home, over GF_MAX_VER_DIST {self.max_ver_dist_m:g} m"
-        return self.shape_violation(north, east)
+        return None
 
     def shape_violation(self, north: float, east: float) -> str | None:
         """Why the point is outside the fence's shapes (not its distance limits), or None."""

@@ -664,8 +664,8 @@ class FenceCircle:
 
 @dataclass(frozen=True)
 class GeoFence:
-    """The geofence a plan carries. Loaded and kept with the mission (and reported); it is not
-    enforced here: the flight envelope is its own concern (issue: geofence)."""
+    """The geofence a plan (or the fence mission type) carries, in WGS-84; placed in a home's
+    local frame and checked by ``uautopilot.mission.geofence``."""
 
     polygons: tuple[FencePolygon, ...] = ()
     circles: tuple[FenceCircle, ...] = ()
@@ -693,8 +693,9 @@ class Mission:
     """A home position and the items after it (seq 1, 2, ... in order; home is seq 0).
 
     An empty item list is a valid mission (a file can be empty); the navigator refuses to fly it.
-    fence, rally_points: what a .plan's geoFence and rallyPoints sections hold (loaded, kept and
-        reported; not enforced, see GeoFence).
+    fence, rally_points: what a .plan's geoFence and rallyPoints sections hold: the mission is
+        checked against the fence (``uautopilot.mission.feasibility``) and RTL lands at the
+        nearest rally point (``uautopilot.mission.rally``).
     cruise_speed_m_s, hover_speed_m_s: a .plan's planned speeds (fixed wing, multicopter), or
         None; a vehicle flies its mission at its own one unless the mission changes it.
     """

@@ -61,6 +61,10 @@ class VehicleSpec:
     #: the battery the runtime simulates with the autopilot (None: the vehicle reports its
     #: own energy, as the F-16 its fuel)
     battery: BatteryParams | None = None
+    #: GF_MAX_HOR_DIST / GF_MAX_VER_DIST bound its flight (a multicopter's envelope; the F-16
+    #: starts 3 km above home, its missions are checked by ``check_f16_mission``): the fence's
+    #: shapes apply to every vehicle
+    fence_distance_limits: bool = True
 
 
 def _quadrotor_stack(
@@ -126,6 +130,7 @@ F16 = VehicleSpec(
     command_max=tuple(float(v) for v in f16_state.COMMAND_MAX),
     make_stack=_f16_stack,
     needs_design_model=True,
+    fence_distance_limits=False,
 )
 
 VEHICLES: dict[str, VehicleSpec] = {v.name: v for v in (QUADROTOR, F16)}

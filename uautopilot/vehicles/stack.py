@@ -76,6 +76,8 @@ class VehicleGuidance(Protocol):
 
     def set_mission_current(self, seq: int) -> tuple[bool, str]: ...
 
+    def set_rally_points(self, points) -> None: ...
+
 
 class FlightStack(Protocol):
     """A vehicle's guidance, controller and safety gate (module docstring)."""

@@ -313,3 +313,20 @@ def test_the_vehicle_flies_a_far_offboard_target_within_mpc_xy_vel_max():
     cruise = np.array(speeds[round(10.0 / dt) :])
     assert np.abs(cruise - 12.0).max() < 0.05, (cruise.min(), cruise.max())
     assert max(speeds) < 13.5, max(speeds)
+
+
+def test_a_target_outside_the_geofence_is_ignored_and_the_last_one_kept(rx):
+    from uautopilot.mission.geofence import LocalFence
+    from uautopilot.mission.model import FenceCircle, GeoFence
+
+    circle = GeoFence(circles=(FenceCircle(HOME.lat_deg, HOME.lon_deg, 50.0),))
+    rx.fence = LocalFence(circle, HOME, max_ver_dist_m=30.0)
+    assert rx.handle(local(2552, pos=(30.0, 30.0, -10.0)), PEER, 0.0) == []  # 42 m: inside
+    out = rx.handle(local(2552, pos=(40.0, 40.0, -10.0)), PEER, 0.1)  # 57 m
+    assert "outside the geofence (outside inclusion circle 1 (50 m)): ignored" in texts(out)
+    assert rx.target.position_ned == pytest.approx((30.0, 30.0, -10.0))
+    assert rx.target.received_wall == 0.0  # not streaming on it: COM_OF_LOSS_T then holds
+    # a height alone (z the only field used) is checked against GF_MAX_VER_DIST
+    up = rx.handle(local(0b110111111011, pos=(NAN, NAN, -35.0), vel=(NAN,) * 3), PEER, 0.2)
+    assert "35 m above home, over GF_MAX_VER_DIST 30 m" in texts(up)
+    assert rx.rejected == 2

@@ -188,6 +188,10 @@ class F16Stack:
         self._mode = GuidanceMode.RTL
         return True, ""
 
+    def set_rally_points(self, points) -> None:
+        """Kept for download only: the F-16's RTL orbits home (it does not land)."""
+        del points
+
     def start_mission(self) -> tuple[bool, str]:
         if self.mission is None:
             return False, "no mission: upload one first"

@@ -114,8 +114,10 @@ from uautopilot.mission.model import (
     Mission,
     MissionError,
     MissionItem,
+    RallyPoint,
     to_local,
 )
+from uautopilot.mission.rally import rally_local
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.events import (
     CurrentItemChanged,
@@ -251,6 +253,7 @@ class Guidance:
         self._mission_started = False
         self._mission_complete = False
         self._events: list[NavEvent | GuidanceEvent] = []
+        self._rally_points: tuple[RallyPoint, ...] = ()
 
     # --- state ------------------------------------------------------------------------------
 
@@ -297,7 +300,15 @@ class Guidance:
         if self._armed:
             return False, "home cannot move while armed: disarm first"
         self._home = home
+        self.set_rally_points(self._rally_points)  # placed around the new home
         return True, ""
+
+    def set_rally_points(self, points) -> None:
+        """Rally points (``RallyPoint``s) every RTL from now on may land at (the nearest, if
+        nearer than home: ``uautopilot.mission.rally``)."""
+        self._rally_points = tuple(points)
+        if self._nav is not None:
+            self._nav.set_rally_points(rally_local(self._rally_points, self._home))
 
     def set_navigator_params(self, params: NavigatorParams) -> None:
         """New navigator parameters, in effect from the next step (in flight too)."""
@@ -660,6 +671,7 @@ class Guidance:
         self._drop_nav()
         self._nav = nav
         self._nav_kind = kind
+        nav.set_rally_points(rally_local(self._rally_points, self._home))
         if kind is _NavKind.MISSION:
             self._mission_nav = nav
         self._hold = None

@@ -27,8 +27,9 @@ How a mission is flown (PX4's multicopter mission behaviour, simplified):
 - TAKEOFF climbs vertically where the vehicle is (its latitude/longitude are not flown to).
   LAND flies to its position (if given) at the current altitude, then descends: at the
   descent speed above land_alt1, at land_speed below land_alt2, blended in between (PX4's
-  MPC_LAND_ALT1/2). RTL climbs to rtl_alt if lower (not when already over home), flies home
-  and lands.
+  MPC_LAND_ALT1/2). RTL climbs to rtl_alt if lower (not when already over its destination),
+  flies to home, or to the nearest rally point if one is nearer (``set_rally_points``; PX4's
+  RTL_TYPE 0), and lands.
 - Landed: if the state carries ``landed`` (the simulator's ground contact, or
   EXTENDED_SYS_STATE), the carrot keeps descending at land speed until it says so. Otherwise
   the ground is taken to be at home altitude: the carrot stops there and landing is detected
@@ -105,6 +106,7 @@ from uautopilot.mission.model import (
     command_name,
 )
 from uautopilot.mission.payload import Camera, PayloadAction, PhotoRecord
+from uautopilot.mission.rally import nearest_return
 from uautopilot.validate import finite_array
 from uautopilot.vehicles.events import (
     CurrentItemChanged,
@@ -597,6 +599,8 @@ class Navigator:
         self._endless: str | None = None
         self._roi: tuple | None = None  # ("at", n, e) / ("next",) / ("seq", seq), None: none
         self._home_ne = (0.0, 0.0)  # where RTL returns (DO_SET_HOME moves it)
+        self._rally: tuple[tuple[float, float, float], ...] = ()  # local NED rally points
+        self._rtl_ne = (0.0, 0.0)  # where the RTL being flown lands
         self._condition: tuple | None = None  # pending CONDITION_*: (kind, value, t0)
         self._deferred: list[LocalItem] = []  # DO items the condition holds back
         self._leg_starts: list[np.ndarray] = []  # where position legs began (spline tangents)
@@ -624,6 +628,11 @@ class Navigator:
         if not isinstance(params, NavigatorParams):
             raise InvalidInputError(f"params must be NavigatorParams, got {type(params).__name__}")
         self._params = params
+
+    def set_rally_points(self, points_ned) -> None:
+        """Rally points, local NED (m): RTL lands at the nearest if it is nearer than home
+        (PX4's RTL_TYPE 0); from the next RTL on."""
+        self._rally = tuple((float(n), float(e), float(d)) for n, e, d in points_ned)
 
     @property
     def flying(self) -> bool:
@@ -692,9 +701,7 @@ class Navigator:
                 self._begin_item(0)
         if self._phase == NavPhase.WAIT_ARM:
             if state.armed is not False:
-                first = next(
-                    (li for li in self._mission.items if li.command in NAV_COMMANDS), None
-                )
+                first = next((li for li in self._mission.items if li.command in NAV_COMMANDS), None)
                 if first is not None and first.command in _LIFT_INTO:
                     height = self._params.takeoff_alt_m
                     if first.down_m is not None:
@@ -1027,7 +1034,10 @@ class Navigator:
         return None
 
     def _rtl_stages(self) -> list[_Stage]:
-        home_n, home_e = self._home_ne
+        here = (float(self._carrot[0]), float(self._carrot[1]))
+        rally = nearest_return(here, self._home_ne, self._rally)
+        self._rtl_ne = rally if rally is not None else self._home_ne
+        home_n, home_e = self._rtl_ne
         return [
             _Stage(_Kind.LEG, NavPhase.CRUISE, rtl_climb=True),
             _Stage(_Kind.LEG, NavPhase.CRUISE, north=home_n, east=home_e, along_track=True),
@@ -1069,7 +1079,7 @@ class Navigator:
         if stage.kind == _Kind.LEG:
             target = c.copy()
             if stage.rtl_climb:
-                if math.hypot(c[0] - self._home_ne[0], c[1] - self._home_ne[1]) > (
+                if math.hypot(c[0] - self._rtl_ne[0], c[1] - self._rtl_ne[1]) > (
                     p.acceptance_radius_m
                 ):
                     target[2] = min(c[2], -p.rtl_alt_m)

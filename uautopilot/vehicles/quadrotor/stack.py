@@ -25,6 +25,7 @@ import numpy as np
 
 from uautopilot.errors import DesignError
 from uautopilot.mission.feasibility import DEFAULT_LIMITS, FeasibilityLimits, check_feasibility
+from uautopilot.mission.geofence import LocalFence
 from uautopilot.mission.model import HomePosition, Mission
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
 from uautopilot.vehicles.quadrotor.guidance import Guidance, GuidanceOutput
@@ -141,8 +142,11 @@ class QuadrotorStack:
 
     def validate(self, mission: Mission) -> None:
         """PX4's feasibility checks (``uautopilot.mission.feasibility``) with this stack's
-        limits: MissionError naming every item that cannot be flown from home."""
-        check_feasibility(mission, self.feasibility)
+        limits and the mission's own geofence (a .plan's geoFence; over MAVLink the fence is
+        the mission protocol's, checked there): MissionError naming every item that cannot
+        be flown from home."""
+        fence = LocalFence(mission.fence, mission.home) if mission.fence.shapes else None
+        check_feasibility(mission, self.feasibility, fence)
 
     def step(self, x: np.ndarray, dt: float, offboard=None) -> tuple[np.ndarray, GuidanceOutput]:
         """Guidance -> controller -> gate: the motor command (4,) V^2 and the guidance's step."""
