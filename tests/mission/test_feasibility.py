@@ -96,3 +96,43 @@ def test_the_parameters_set_the_stacks_limits():
     assert stack.apply_params(table.values) == []
     assert stack.feasibility == FeasibilityLimits(2000.0, 300.0, 0.0)
     stack.validate(parse_wpl(wpl((16, 1500, 0, 250))))  # now within both
+
+
+def test_one_item_limit_for_fly_and_the_upload_alike():
+    from uautopilot.mission.feasibility import MAX_MISSION_ITEMS
+
+    rows = [(22, 0, 0, 10)] + [(16, 1 + k % 50, 0, 10) for k in range(MAX_MISSION_ITEMS)]
+    big = parse_wpl(wpl(*rows))  # 2,001 items: refused by fly's check
+    with pytest.raises(MissionError, match="mission of 2001 items: at most 2000") as err:
+        check_feasibility(big)
+    assert err.value.mav_mission_result == MavMissionResult.NO_SPACE
+    check_feasibility(parse_wpl(wpl(*rows[:MAX_MISSION_ITEMS])))  # 2,000: fine
+    proto = MissionProtocol(home=HOME)  # and the upload's MISSION_COUNT, by the same constant
+    count = mavlink.MAVLink_mission_count_message(1, 1, MAX_MISSION_ITEMS + 1, 0)
+    (ack, *_) = [wire(m, VEHICLE) for m in proto.handle(wire(count, MAVSDK), None, 0.0)]
+    assert ack.get_type() == "MISSION_ACK" and ack.type == MavMissionResult.NO_SPACE
+    count = mavlink.MAVLink_mission_count_message(1, 1, MAX_MISSION_ITEMS, 0)
+    (request,) = [wire(m, VEHICLE) for m in proto.handle(wire(count, MAVSDK), None, 0.0)]
+    assert request.get_type() == "MISSION_REQUEST_INT"
+
+
+def test_a_plan_item_outside_its_own_geofence_is_refused_by_the_stack():
+    import json
+
+    from uautopilot.mission.formats import dump_plan, parse_plan
+
+    mission = parse_wpl(wpl((22, 0, 0, 10), (16, 100, 0, 10), (16, 300, 0, 10)))
+    doc = json.loads(dump_plan(mission))
+    doc["geoFence"] = {
+        "circles": [{"circle": {"center": [LAT, LON], "radius": 200.0}, "inclusion": True,
+                     "version": 1}],
+        "polygons": [],
+        "version": 2,
+    }  # fmt: skip
+    fenced = parse_plan(json.dumps(doc))
+    stack = QuadrotorStack(HOME, 0.004)
+    with pytest.raises(MissionError, match=r"item 3 .* is outside the geofence: outside "
+                       r"inclusion circle 1 \(200 m\)") as err:  # fmt: skip
+        stack.validate(fenced)
+    assert err.value.mav_mission_result == MavMissionResult.DENIED
+    stack.validate(mission)  # the same mission without the fence

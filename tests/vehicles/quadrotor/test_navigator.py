@@ -378,6 +378,25 @@ def test_rtl_item_climbs_goes_home_and_lands():
     assert flight.events()[-4:] == [ItemReached(3), Landed(), MissionComplete(), DisarmRequested()]
 
 
+def test_rtl_lands_at_the_nearest_rally_point_when_it_is_nearer_than_home():
+    mission = local_mission(
+        (MavCmd.NAV_TAKEOFF, None, None, 5.0),
+        (MavCmd.NAV_WAYPOINT, 30.0, 10.0, 5.0, 0.0, 0.0, 0.0, NAN),
+        (MavCmd.NAV_RETURN_TO_LAUNCH, None, None, 0.0),
+    )
+    # (40, 0) is 14.1 m from (30, 10), (-5, 0) 36.4 m, home 31.6 m: the first
+    flight = Flight(mission)
+    flight.nav.set_rally_points([(-5.0, 0.0, -10.0), (40.0, 0.0, -10.0)])
+    flight.run(120.0)
+    np.testing.assert_allclose(flight.pos, [40.0, 0, 0], atol=1e-8)
+    assert flight.events()[-3:] == [Landed(), MissionComplete(), DisarmRequested()]
+    # a rally point farther than home: home
+    far = Flight(mission)
+    far.nav.set_rally_points([(100.0, 0.0, -10.0)])
+    far.run(120.0)
+    np.testing.assert_allclose(far.pos, [0, 0, 0], atol=1e-8)
+
+
 def test_rtl_over_home_does_not_climb():
     mission = local_mission(
         (MavCmd.NAV_TAKEOFF, None, None, 5.0), (MavCmd.NAV_RETURN_TO_LAUNCH, None, None, 0.0)
