@@ -119,6 +119,16 @@ class MissionDrawing(NamedTuple):
     legs: list[Vec3]
 
 
+class FenceDrawing(NamedTuple):
+    """The geofence in local NED: closed polylines of its inclusion and exclusion shapes
+    (circles as polygons), and the rally points."""
+
+    t_us: int
+    inclusion: list[list[Vec3]]
+    exclusion: list[list[Vec3]]
+    rally: list[Vec3]
+
+
 class CurrentItem(NamedTuple):
     """Where MISSION_CURRENT's item is, local NED."""
 
@@ -139,6 +149,7 @@ Change = (
     | NamedValue
     | Home
     | MissionDrawing
+    | FenceDrawing
     | CurrentItem
 )
 

@@ -11,6 +11,8 @@ __all__ = [
     "CONTROLLER",
     "CURRENT_ITEM",
     "EVENTS",
+    "FENCE_EXCLUSION",
+    "FENCE_INCLUSION",
     "FLIGHT",
     "HOME",
     "LEGS",
@@ -18,6 +20,7 @@ __all__ = [
     "LIMIT_MIN",
     "MOTORS",
     "NAMED",
+    "RALLY",
     "RATES",
     "ROTORS",
     "SATURATED",
@@ -44,6 +47,9 @@ SETPOINT = "world/setpoint"
 WAYPOINTS = "world/mission/waypoints"
 LEGS = "world/mission/legs"
 CURRENT_ITEM = "world/mission/current"
+FENCE_INCLUSION = "world/fence/inclusion"
+FENCE_EXCLUSION = "world/fence/exclusion"
+RALLY = "world/fence/rally"
 EVENTS = "events"
 AXES = ("north", "east", "down")
 ANGLES = ("roll_deg", "pitch_deg", "yaw_deg")

@@ -33,6 +33,9 @@ Entity paths (``vehicle_time`` timeline unless static; the names are in ``paths`
 ``world/mission/waypoints``        Points3D labelled "seq COMMAND" (wire numbering)
 ``world/mission/legs``             LineStrips3D home -> items in order (RTL -> home)
 ``world/mission/current``          Points3D: the MISSION_CURRENT item
+``world/fence/inclusion``          LineStrips3D: the geofence's inclusion shapes at home's
+                                   altitude (green), ``world/fence/exclusion`` its exclusion
+                                   shapes (red), ``world/fence/rally`` Points3D rally points
 ``plots/position/{north,east,down}/actual``     LOCAL_POSITION_NED, m
 ``plots/position/{north,east,down}/setpoint``   POSITION_TARGET_LOCAL_NED, m
 ``plots/attitude/{roll,pitch,yaw}_deg/actual``  ATTITUDE, degrees (yaw wrapped to +-180)
@@ -73,6 +76,8 @@ from mavlink_bridge.dashboard.paths import (
     BODY,
     CURRENT_ITEM,
     EVENTS,
+    FENCE_EXCLUSION,
+    FENCE_INCLUSION,
     FLIGHT,
     HOME,
     LEGS,
@@ -80,6 +85,7 @@ from mavlink_bridge.dashboard.paths import (
     LIMIT_MIN,
     MOTORS,
     NAMED,
+    RALLY,
     RATES,
     ROTORS,
     SATURATED,
@@ -344,6 +350,7 @@ class DashboardSink:
             ch.NamedValue: self._named_value,
             ch.Home: self._home,
             ch.MissionDrawing: self._mission,
+            ch.FenceDrawing: self._fence,
             ch.CurrentItem: self._current_item,
         }
         _log_world(rec, options)
@@ -431,6 +438,17 @@ class DashboardSink:
             points = rr.Points3D(c.points, labels=c.labels, colors=orange, radii=0.2)
             self._log_now(c.t_us, WAYPOINTS, points)
         self._log_now(c.t_us, LEGS, rr.LineStrips3D([c.legs], colors=orange, radii=0.03))
+
+    def _fence(self, c: ch.FenceDrawing) -> None:
+        for path, lines, color in (
+            (FENCE_INCLUSION, c.inclusion, [[60, 200, 90]]),
+            (FENCE_EXCLUSION, c.exclusion, [[230, 60, 60]]),
+        ):
+            self._log_now(c.t_us, path, rr.LineStrips3D(lines, colors=color, radii=0.08))
+        if c.rally:
+            labels = [f"rally {k}" for k in range(len(c.rally))]
+            rally = rr.Points3D(c.rally, labels=labels, colors=[[80, 160, 255]], radii=0.3)
+            self._log_now(c.t_us, RALLY, rally)
 
     def _current_item(self, c: ch.CurrentItem) -> None:
         point = rr.Points3D([c.point], colors=[[255, 60, 200]], radii=0.35)

@@ -60,6 +60,7 @@ from collections.abc import Callable
 
 import mavlink_bridge.dashboard.changes as c
 from mavlink_bridge.dashboard.changes import CRITICAL, DEBUG, ERROR, INFO, WARN, Journal, Vec3
+from mavlink_bridge.dashboard.fence import FENCE, RALLY, FenceTracker
 from mavlink_bridge.dashboard.mission import (
     MissionTracker,
     Reference,
@@ -644,7 +645,13 @@ class DashboardState:
         self.mission = m = MissionTracker(
             j, r.reference, None if mission is None else items_from_mission(mission)
         )
-        r.redraw = m.draw
+        self.fence = fe = FenceTracker(
+            j,
+            r.reference,
+            None if mission is None else mission.fence,
+            () if mission is None else mission.rally_points,
+        )
+        r.redraw = lambda: (m.draw(), fe.draw())
         self.motors = mo = _Motors(j, self.options, v)
         self.setpoints = sp = _Setpoints(j)
         self.flight = fl = _FlightData(j)
@@ -699,8 +706,9 @@ class DashboardState:
         return self.journal.take()
 
     def _route_mission(self, kind: str, msg, src: int) -> None:
-        """Mission items from the vehicle (a download) or to it (an upload)."""
-        if int(getattr(msg, "mission_type", 0)) != 0:
+        """Mission, fence and rally items from the vehicle (a download) or to it (an upload)."""
+        mission_type = int(getattr(msg, "mission_type", 0))
+        if mission_type not in (0, FENCE, RALLY):
             return
         vehicle = self.vehicle.id
         to_vehicle = vehicle is not None and msg.target_system == vehicle
@@ -709,7 +717,8 @@ class DashboardState:
             self.others.add(src)
             return
         self.counts[kind] = self.counts.get(kind, 0) + 1
-        self.mission.on_transfer(kind, msg, from_vehicle)
+        tracker = self.mission if mission_type == 0 else self.fence
+        tracker.on_transfer(kind, msg, from_vehicle)
 
     def check_link(self, now_wall: float) -> list[c.Change]:
         """Link loss on wall time: no vehicle HEARTBEAT for ``link_timeout_s``."""

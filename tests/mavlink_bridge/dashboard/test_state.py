@@ -10,7 +10,7 @@ import pytest
 
 import mavlink_bridge.dashboard.changes as ch
 from mavlink_bridge import dashboard as d
-from mavlink_bridge.dashboard import mission, sink, state
+from mavlink_bridge.dashboard import fence, mission, sink, state
 from mavlink_bridge.framing import decode_frame, mavlink
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
@@ -37,7 +37,7 @@ def actuators(t_s: float, u: float):
 
 
 def test_the_state_is_pure_and_returns_what_each_message_changed():
-    for module in (state, ch, mission):
+    for module in (state, ch, mission, fence):
         assert not any(name.startswith("rerun") for name in _imported(module)), module.__name__
     st = state.DashboardState()
     hb = st.handle(heartbeat(armed=True), 0.0)
@@ -154,3 +154,55 @@ def test_the_battery_is_plotted_as_named_values():
         0, 0, 3, 32767, [65535] * 10, -1, -1, -1, -1, 0, 0
     )
     assert [c for c in st.handle(decoded(unknown), 0.0) if isinstance(c, ch.NamedValue)] == []
+
+
+def test_a_fence_and_rally_points_uploaded_on_the_link_are_drawn_and_logged(tmp_path):
+    from mavlink_bridge.gcs.mission_protocol import fence_wire, rally_wire
+    from tests.support.common import HOME
+    from uautopilot.geodesy import local_to_geodetic
+    from uautopilot.mission.model import FenceCircle, FencePolygon, GeoFence, RallyPoint
+
+    corners = [(-50.0, -50.0), (50.0, -50.0), (50.0, 50.0), (-50.0, 50.0)]
+    square = FencePolygon(tuple(local_to_geodetic(n, e, 0.0, HOME)[:2] for n, e in corners))
+    fence = GeoFence(polygons=(square,), circles=(FenceCircle(HOME.lat_deg, HOME.lon_deg, 10.0,
+                                                               False),))  # fmt: skip
+    rally_lat, rally_lon, _ = local_to_geodetic(20.0, -30.0, 0.0, HOME)
+    rally = [RallyPoint(rally_lat, rally_lon, 15.0)]
+
+    path = tmp_path / "fence.rrd"
+    rec = d.new_recording(recording_id="fence")
+    rec.save(str(path))
+    dash = d.Dashboard(rec)
+    st = dash.state
+    dash.handle(heartbeat(), 0.0)
+    home = mavlink.MAVLink_home_position_message(
+        round(HOME.lat_deg * 1e7), round(HOME.lon_deg * 1e7), round(HOME.alt_amsl_m * 1e3),
+        0.0, 0.0, 0.0, [1, 0, 0, 0], 0, 0, 0, 1000,
+    )  # fmt: skip
+    dash.handle(decoded(home), 0.0)
+    drawn = []
+    for kind, wire in ((1, fence_wire(fence)), (2, rally_wire(rally))):
+        count = mavlink.MAVLink_mission_count_message(1, 1, len(wire), kind)
+        for msg in [count] + [w.to_message(k, (1, 1), kind) for k, w in enumerate(wire)]:
+            changes = st.handle(decoded(msg, 255, 190), 0.0)  # what Dashboard.handle does
+            dash.sink.log(changes)
+            drawn += [c for c in changes if isinstance(c, ch.FenceDrawing | ch.Event)]
+    dash.finish()
+    rec.flush()
+    rec.disconnect()
+    events = [c.text for c in drawn if isinstance(c, ch.Event)]
+    assert "geofence uploaded to the vehicle: 2 shapes" in events
+    assert "rally points uploaded to the vehicle: 1" in events
+    drawn = [c for c in drawn if isinstance(c, ch.FenceDrawing)]
+    assert len(drawn) == 2  # once the fence is complete, again with the rally point
+    last = drawn[-1]
+    (inclusion,) = last.inclusion
+    assert len(inclusion) == 5 and inclusion[0] == inclusion[-1]  # closed
+    np.testing.assert_allclose([p[:2] for p in inclusion[:4]], corners, atol=0.02)
+    (hole,) = last.exclusion
+    radii = [math.hypot(n, e) for n, e, _ in hole]
+    np.testing.assert_allclose(radii, 10.0, atol=0.01)
+    ((n, e, down),) = last.rally
+    assert (n, e, down) == pytest.approx((20.0, -30.0, -15.0), abs=0.02)
+    logged = d.read_recording(path)
+    assert d.FENCE_INCLUSION in logged and d.FENCE_EXCLUSION in logged and d.RALLY in logged
