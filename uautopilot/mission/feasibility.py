@@ -70,16 +70,22 @@ DEFAULT_LIMITS = FeasibilityLimits()
 NO_LIMITS = FeasibilityLimits(0.0, 0.0, 0.0)
 
 
-def check_feasibility(
-    mission: Mission, limits: FeasibilityLimits = DEFAULT_LIMITS, fence: LocalFence | None = None
-) -> None:
-    """Raise MissionError listing every reason ``mission`` cannot be flown from its home
-    (inside ``fence``, if given: its result is then MAV_MISSION_DENIED, as PX4's)."""
+def check_item_count(mission: Mission) -> None:
+    """MissionError (MAV_MISSION_NO_SPACE) for a mission of more than MAX_MISSION_ITEMS items:
+    every vehicle's check calls it (the F-16's ``check_f16_mission`` too)."""
     if len(mission.items) > MAX_MISSION_ITEMS:
         raise MissionError(
             f"mission of {len(mission.items)} items: at most {MAX_MISSION_ITEMS}; split it",
             result=MavMissionResult.NO_SPACE,
         )
+
+
+def check_feasibility(
+    mission: Mission, limits: FeasibilityLimits = DEFAULT_LIMITS, fence: LocalFence | None = None
+) -> None:
+    """Raise MissionError listing every reason ``mission`` cannot be flown from its home
+    (inside ``fence``, if given: its result is then MAV_MISSION_DENIED, as PX4's)."""
+    check_item_count(mission)
     problems: list[str] = []
     fenced = False
     first_seen = False

@@ -71,6 +71,7 @@ import numpy as np
 from uautopilot.atmosphere import equivalent_airspeed, isa_density, speed_of_sound
 from uautopilot.errors import InvalidInputError
 from uautopilot.frames import wrap_angle
+from uautopilot.mission.feasibility import check_item_count
 from uautopilot.mission.model import (
     CAMERA_COMMANDS,
     CONDITION_COMMANDS,
@@ -448,6 +449,7 @@ def check_f16_mission(
         raise InvalidInputError(f"mission: {type(mission).__name__} given, a Mission expected")
     if not isinstance(params, F16NavParams):
         raise InvalidInputError("params: an F16NavParams expected")
+    check_item_count(mission)  # the one limit of fly and the upload
     start = np.asarray(start_ned, dtype=float)
     if start.shape != (3,) or not np.isfinite(start).all():
         raise InvalidInputError(f"start_ned: {start_ned!r}: give a finite (north, east, down)")
