@@ -26,9 +26,8 @@ generated and would upload); one that stores none (a survey without ``Items``, a
 scan, which QGC always regenerates) is refused naming what is missing. A DO_JUMP's param1 is the
 target's ``doJumpId``, turned into its seq. ``//`` and ``/* */`` comments, which jsoncpp (MAVSDK)
 reads and PX4's fw_mission.plan carries, are skipped. ``geoFence`` (polygons, circles; version 1
-and 2) and ``rallyPoints`` are loaded into the Mission (used: ``uautopilot.mission.geofence``,
-``.rally``);
-``cruiseSpeed`` and ``hoverSpeed`` too, and the vehicles fly at them. A plan without a
+and 2) and ``rallyPoints`` are loaded into the Mission (``uautopilot.mission.geofence`` and
+``.rally`` use them); ``cruiseSpeed`` and ``hoverSpeed`` too, and the vehicles fly at them. A plan without a
 ``mission`` section loads as an empty mission at DEFAULT_HOME (a fence-only plan). The
 ``current`` flag has no place in a .plan and reads as False.
 """
