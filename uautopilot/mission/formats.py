@@ -27,9 +27,9 @@ scan, which QGC always regenerates) is refused naming what is missing. A DO_JUMP
 target's ``doJumpId``, turned into its seq. ``//`` and ``/* */`` comments, which jsoncpp (MAVSDK)
 reads and PX4's fw_mission.plan carries, are skipped. ``geoFence`` (polygons, circles; version 1
 and 2) and ``rallyPoints`` are loaded into the Mission (``uautopilot.mission.geofence`` and
-``.rally`` use them); ``cruiseSpeed`` and ``hoverSpeed`` too, and the vehicles fly at them. A plan without a
-``mission`` section loads as an empty mission at DEFAULT_HOME (a fence-only plan). The
-``current`` flag has no place in a .plan and reads as False.
+``.rally`` use them); ``cruiseSpeed`` and ``hoverSpeed`` too, and the vehicles fly at them. A
+plan without a ``mission`` section loads as an empty mission at DEFAULT_HOME (a fence-only
+plan). The ``current`` flag has no place in a .plan and reads as False.
 """
 
 from __future__ import annotations
