@@ -14,9 +14,8 @@ from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.mission_protocol import fence_wire, rally_wire
 from mavlink_bridge.gcs.modes import FlightMode
 from mavlink_bridge.gcs.parameters import ParamType, encode_param_value
-from mavlink_bridge.gcs_client import GroundStation
 from tests.support.common import HOME
-from tests.support.sitl_processes import InProcessAutopilot, free_udp_port
+from tests.support.sitl_processes import autopilot_and_station
 from uautopilot.geodesy import local_to_geodetic
 from uautopilot.mission.formats import parse_wpl
 from uautopilot.mission.model import FenceCircle, GeoFence, RallyPoint
@@ -79,64 +78,48 @@ def _set(gs, rt, name: str, value: int) -> None:
 
 
 def test_a_breach_holds_outside_and_clears_the_geofence_health_bit(tmp_path):
-    port = free_udp_port()
-    with InProcessAutopilot(tmp_path, port, speed_factor=None) as ap:
-        rt = ap.runtime
-        ap.wait_steps(10)
-        gs = GroundStation(f"udpin:127.0.0.1:{port}", timeout_s=5.0)
-        try:
-            gs.wait_heartbeat(10.0)
-            _set(gs, rt, "GF_PREDICT", 0)
-            gs.upload(OUT_AND_HOVER)  # before the fence: an accepted mission stays (PX4)
-            gs.upload_list(fence_wire(CIRCLE_40), mavlink.MAV_MISSION_TYPE_FENCE)
-            watch = Watch(gs, rt)
-            watch.until(lambda: bool(watch.status))
-            assert watch.status[-1].onboard_control_sensors_health & GEOFENCE_BIT  # inside
-            gs.arm()
-            gs.start_mission()
-            watch.until(lambda: rt.commander.mode is FlightMode.HOLD and rt.geofence.breached)
-            watch.for_s(3.0)  # the hold settles, SYS_STATUS goes on
-            heard = "".join(watch.texts)  # 50-character chunks joined
-            assert "geofence breached: outside inclusion circle 1 (40 m)" in heard, heard
-            assert "geofence: HOLD" in heard, heard
-            assert FlightMode.MISSION in watch.modes and watch.modes[-1] is FlightMode.HOLD
-            north, east, _ = watch.positions[-1]
-            assert 40.0 < math.hypot(north, east) < 50.0, watch.positions[-1]  # past the line
-            assert rt.commander.armed
-            last = watch.status[-1]
-            assert last.onboard_control_sensors_present & GEOFENCE_BIT
-            assert last.onboard_control_sensors_enabled & GEOFENCE_BIT
-            assert not last.onboard_control_sensors_health & GEOFENCE_BIT
-        finally:
-            gs.close()
+    with autopilot_and_station(tmp_path) as (rt, gs):
+        _set(gs, rt, "GF_PREDICT", 0)
+        gs.upload(OUT_AND_HOVER)  # before the fence: an accepted mission stays (PX4)
+        gs.upload_list(fence_wire(CIRCLE_40), mavlink.MAV_MISSION_TYPE_FENCE)
+        watch = Watch(gs, rt)
+        watch.until(lambda: bool(watch.status))
+        assert watch.status[-1].onboard_control_sensors_health & GEOFENCE_BIT  # inside
+        gs.arm()
+        gs.start_mission()
+        watch.until(lambda: rt.commander.mode is FlightMode.HOLD and rt.geofence.breached)
+        watch.for_s(3.0)  # the hold settles, SYS_STATUS goes on
+        heard = "".join(watch.texts)  # 50-character chunks joined
+        assert "geofence breached: outside inclusion circle 1 (40 m)" in heard, heard
+        assert "geofence: HOLD" in heard, heard
+        assert FlightMode.MISSION in watch.modes and watch.modes[-1] is FlightMode.HOLD
+        north, east, _ = watch.positions[-1]
+        assert 40.0 < math.hypot(north, east) < 50.0, watch.positions[-1]  # past the line
+        assert rt.commander.armed
+        last = watch.status[-1]
+        assert last.onboard_control_sensors_present & GEOFENCE_BIT
+        assert last.onboard_control_sensors_enabled & GEOFENCE_BIT
+        assert not last.onboard_control_sensors_health & GEOFENCE_BIT
 
 
 def test_a_predicted_breach_returns_to_the_nearer_rally_point_and_lands_there(tmp_path):
-    port = free_udp_port()
     rally_lat, rally_lon, _ = local_to_geodetic(25.0, 15.0, 0.0, HOME)
-    with InProcessAutopilot(tmp_path, port, speed_factor=None) as ap:
-        rt = ap.runtime
-        ap.wait_steps(10)
-        gs = GroundStation(f"udpin:127.0.0.1:{port}", timeout_s=5.0)
-        try:
-            gs.wait_heartbeat(10.0)
-            _set(gs, rt, "GF_ACTION", 3)
-            gs.upload(OUT_AND_HOVER)
-            gs.upload_list(fence_wire(CIRCLE_40), mavlink.MAV_MISSION_TYPE_FENCE)
-            rally = [RallyPoint(rally_lat, rally_lon, 10.0)]
-            gs.upload_list(rally_wire(rally), mavlink.MAV_MISSION_TYPE_RALLY)
-            watch = Watch(gs, rt)
-            gs.arm()
-            gs.start_mission()
-            watch.until(lambda: FlightMode.RTL in watch.modes and not rt.commander.armed, 90.0)
-            heard = "".join(watch.texts)
-            assert "geofence breach predicted: outside inclusion circle 1 (40 m)" in heard, heard
-            assert "geofence: RTL" in heard, heard
-            farthest = max(math.hypot(n, e) for n, e, _ in watch.positions)
-            # the prediction stopped it at the line (the controller's lag: centimetres past it;
-            # without prediction it went 40-50 m, the test above)
-            assert farthest < 40.5, farthest
-            north, east, _ = watch.positions[-1]
-            assert math.hypot(north - 25.0, east - 15.0) < 1.5, watch.positions[-1]
-        finally:
-            gs.close()
+    with autopilot_and_station(tmp_path) as (rt, gs):
+        _set(gs, rt, "GF_ACTION", 3)
+        gs.upload(OUT_AND_HOVER)
+        gs.upload_list(fence_wire(CIRCLE_40), mavlink.MAV_MISSION_TYPE_FENCE)
+        rally = [RallyPoint(rally_lat, rally_lon, 10.0)]
+        gs.upload_list(rally_wire(rally), mavlink.MAV_MISSION_TYPE_RALLY)
+        watch = Watch(gs, rt)
+        gs.arm()
+        gs.start_mission()
+        watch.until(lambda: FlightMode.RTL in watch.modes and not rt.commander.armed, 90.0)
+        heard = "".join(watch.texts)
+        assert "geofence breach predicted: outside inclusion circle 1 (40 m)" in heard, heard
+        assert "geofence: RTL" in heard, heard
+        farthest = max(math.hypot(n, e) for n, e, _ in watch.positions)
+        # the prediction stopped it at the line (the controller's lag: centimetres past it;
+        # without prediction it went 40-50 m, the test above)
+        assert farthest < 40.5, farthest
+        north, east, _ = watch.positions[-1]
+        assert math.hypot(north - 25.0, east - 15.0) < 1.5, watch.positions[-1]

@@ -15,6 +15,8 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from tests.support.common import HOME, HOME_ARG, REPO
@@ -214,3 +216,20 @@ class InProcessAutopilot:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         self.stop()
+
+
+@contextmanager
+def autopilot_and_station(tmp: Path) -> Iterator[tuple]:
+    """An ``InProcessAutopilot`` running as fast as lockstep goes and a pymavlink
+    ``GroundStation`` on its link that has heard a heartbeat: ``(runtime, station)``."""
+    from mavlink_bridge.gcs_client import GroundStation
+
+    port = free_udp_port()
+    with InProcessAutopilot(tmp, port, speed_factor=None) as ap:
+        ap.wait_steps(10)
+        gs = GroundStation(f"udpin:127.0.0.1:{port}", timeout_s=5.0)
+        try:
+            gs.wait_heartbeat(10.0)
+            yield ap.runtime, gs
+        finally:
+            gs.close()
