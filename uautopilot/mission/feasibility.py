@@ -18,7 +18,8 @@ quadrotor stack's ``validate``, before the MISSION_ACK), so the two never disagr
 MAX_MISSION_ITEMS is the one item limit: the MAVLink upload refuses a MISSION_COUNT above it
 (``mavlink_bridge.gcs.mission_protocol``) and ``uautopilot fly`` refuses a file with more (a
 5,000-item file was flown by ``fly`` and refused by ``sitl``). 2,000 is PX4's
-NUM_MISSIONS_SUPPORTED (dataman) on boards that are not memory-constrained.
+NUM_MISSIONS_SUPPORTED on a flight controller (navigation.h: 50 on memory-constrained boards,
+65,534 in PX4's own POSIX SITL); a real vehicle's limit, not the simulator's.
 
 Every problem is listed in one MissionError, each naming the item, its command and the limit.
 """
