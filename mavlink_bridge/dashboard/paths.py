@@ -11,6 +11,8 @@ __all__ = [
     "CONTROLLER",
     "CURRENT_ITEM",
     "EVENTS",
+    "FENCE_EXCLUSION",
+    "FENCE_INCLUSION",
     "FLIGHT",
     "HOME",
     "LEGS",
@@ -19,6 +21,7 @@ __all__ = [
     "MOTORS",
     "NAMED",
     "PHOTOS",
+    "RALLY",
     "RATES",
     "ROTORS",
     "SATURATED",
@@ -46,6 +49,9 @@ WAYPOINTS = "world/mission/waypoints"
 LEGS = "world/mission/legs"
 CURRENT_ITEM = "world/mission/current"
 PHOTOS = "world/mission/photos"
+FENCE_INCLUSION = "world/fence/inclusion"
+FENCE_EXCLUSION = "world/fence/exclusion"
+RALLY = "world/fence/rally"
 EVENTS = "events"
 AXES = ("north", "east", "down")
 ANGLES = ("roll_deg", "pitch_deg", "yaw_deg")
