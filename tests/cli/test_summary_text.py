@@ -53,9 +53,15 @@ def test_fly_text_shows_photos_jumps_and_the_fence_as_json_has_them(tmp_path, ca
             _do(5, MavCmd.DO_JUMP, 3.0, 1.0),  # the two legs once more
             MissionItem(seq=6, frame=REL, command=MavCmd.NAV_LAND, x=NAN, y=NAN, z=0.0),
         ),
-        fence=GeoFence(
-            polygons=(FencePolygon(((lat, lon), (lat + 1e-3, lon), (lat, lon + 1e-3))),),
-            circles=(FenceCircle(lat, lon, 50.0, inclusion=False),),
+        fence=GeoFence(  # the flight inside (it is enforced): a triangle round it, a hole away
+            polygons=(
+                FencePolygon(((lat - 1e-3, lon - 1e-3), (lat + 1e-3, lon), (lat, lon + 1e-3))),
+            ),
+            circles=(
+                FenceCircle(
+                    *ned_to_geodetic(60.0, 0.0, 0.0, DEFAULT_HOME)[:2], 10.0, inclusion=False
+                ),
+            ),
         ),
         rally_points=(RallyPoint(lat, lon, 10.0),),
     )
