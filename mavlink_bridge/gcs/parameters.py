@@ -244,8 +244,10 @@ def default_specs(
               "Upward thrust acceleration kept while tilting"),
         _spec("UAP_INT_LIM", r, g.integral_limit_m_s, 0.0, 20.0, "m s",
               "Limit of each position-error integral"),
-        _spec("UAP_ACC_XY_MAX", r, g.max_accel_xy_m_s2, 0.5, 30.0, "m/s^2",
-              "Horizontal acceleration the controller may command"),
+        _spec("UAP_INT_BAND", r, g.integral_error_band_m, 0.0, 10.0, "m",
+              "Position error integrated at most (anti-windup)"),
+        _spec("UAP_INT_VBAND", r, g.integral_velocity_band_m_s, 0.0, 20.0, "m/s",
+              "No integration while the velocity error exceeds this (anti-windup)"),
         # link-loss failsafes (read by the runtime: offboard.py / failsafe.py)
         _spec("COM_OF_LOSS_T", r, 1.0, 0.0, 60.0, "s",
               "Offboard setpoint loss timeout: no setpoint for this long leaves OFFBOARD"),

@@ -10,7 +10,10 @@ cascade that keeps to the U-state-space idea (thesis eqs. 4.14, 4.20-4.21) at ev
    v(k+1) = lambda0 + lambda1 f with lambda0 = v + Ts (g e3 - (kd/m) v), lambda1 = Ts / m, so
    f/m = (v_d - v)/Ts + (kd/m) v - g e3 (NED, f is the thrust force; eq. 4.21 row by row).
 3. Collective from f projected on the current thrust axis; desired roll and pitch from the
-   direction of f at the desired yaw (ZYX), with a tilt limit that keeps the vertical part.
+   direction of f at the desired yaw (ZYX). Where f is out of bounds (tilt beyond
+   MPC_TILTMAX_AIR, or more thrust than the rotors give) the vertical row keeps its value and
+   the horizontal rows get the admissible value nearest theirs, in their direction (PX4's
+   vertical-priority thrust limiting; see ``cascade_kernel``).
 4. Inner loop, per axis: dlqr on [Euler angle error, Euler rate] gives the desired Euler rates at
    the next sample; the kinematics (5.16) turn them into desired body rates w_d(k+1).
 5. Invert the rate rows of (5.17) (Euler's equation): w(k+1) = w + Ts I^-1 (tau - w x I w), so
@@ -67,6 +70,21 @@ class CascadeGains:
     The LQR weights are for the discrete designs at ``dt``: Q over [integral (m s), position
     (m), velocity (m/s)] with R on acceleration (m/s^2) for the outer loop, Q over [angle
     (rad), Euler rate (rad/s)] with R on angular acceleration for the inner loop.
+
+    Limits: the only limits on the thrust vector are the tilt (``tilt_max_rad``, PX4's
+    MPC_TILTMAX_AIR, 45 deg) and the rotors' total thrust (from the vehicle's parameters). The
+    acceleration limits are the reference's (the navigator's MPC_ACC_HOR, MPC_JERK_AUTO), as in
+    PX4: a limit on the controller's acceleration would also cut what it needs to cancel drag
+    and wind (the 8 m/s^2 limit this controller had bound in 56 % of the steps of a 5 m/s
+    circle in 5 m/s wind, RMS error 0.73 m against 0.066 m without it;
+    ``bench/bench_cascade_limits.py``).
+
+    Anti-windup of the position-error integral (it is there for steady offsets: wind, mass,
+    thrust mismatch): frozen while the thrust vector or the allocation is limited; the error
+    it integrates is clipped to ``integral_error_band_m``; and it does not integrate while an
+    axis's velocity error exceeds ``integral_velocity_band_m_s`` (a transient, not an offset).
+    45 deg recovery 1 m above / below a hold point to |error| < 2 cm: 2.96 / 3.10 s without
+    the two bands, 1.43 / 1.19 s with them.
     """
 
     dt: float = 0.004
@@ -78,10 +96,11 @@ class CascadeGains:
     r_att: float = 1.0
     q_yaw: tuple[float, float] = (900.0, 40.0)
     r_yaw: float = 1.0
-    tilt_max_rad: float = math.radians(40.0)
+    tilt_max_rad: float = math.radians(45.0)  # PX4 MPC_TILTMAX_AIR default
     min_up_accel_m_s2: float = 1.0  # keep some upward thrust while tilting
     integral_limit_m_s: float = 2.0  # per axis, |integral of position error|
-    max_accel_xy_m_s2: float = 8.0
+    integral_error_band_m: float = 0.1  # per axis, the error integrated is clipped to this
+    integral_velocity_band_m_s: float = 0.2  # no integration while |velocity error| exceeds it
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and self.dt > 0):
@@ -95,6 +114,10 @@ class CascadeGains:
                 f"CascadeGains.min_up_accel_m_s2 = {self.min_up_accel_m_s2}: must be > 0 "
                 "(the thrust direction, hence the desired attitude, is undefined at zero thrust)"
             )
+        for name in ("integral_limit_m_s", "integral_error_band_m", "integral_velocity_band_m_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise InvalidInputError(f"CascadeGains.{name} = {value}: must be finite and >= 0")
 
 
 def _axis_design(q: tuple[float, ...], r: float, dt: float, integral: bool) -> LinearDesign:
@@ -138,7 +161,7 @@ class CascadeStep:
     inverted translational rows; attitude_desired (N, 3); rate_desired w_d(k+1) (N, 3);
     lambda0_rate, lambda1_rate: the rate rows w(k+1) = lambda0 + lambda1 tau (N, 3) each
     (lambda1 diagonal: Ts / I); wrench: [T, tau] requested (N, 4); allocation: before and
-    after saturation; tilt_limited: the tilt limit cut the horizontal thrust.
+    after saturation; tilt_limited: the tilt or thrust limit cut the horizontal thrust.
     """
 
     v_desired: np.ndarray
@@ -159,7 +182,8 @@ class CascadeConstants:
     row_xy, row_z: the velocity row of the outer-loop A_d, [integral, position, velocity] ->
     velocity error at the next sample (x and y share row_xy). row_att, row_yaw: the Euler-rate
     row of the inner-loop A_d, [angle, Euler rate] -> Euler rate at the next sample (roll and
-    pitch share row_att). lambda1_rate: Ts / I per body axis.
+    pitch share row_att). lambda1_rate: Ts / I per body axis. max_thrust_accel: the rotors'
+    total thrust at u_max over the mass (m/s^2).
     """
 
     ts: float
@@ -174,8 +198,10 @@ class CascadeConstants:
     lambda1_rate: tuple[float, float, float]
     tan_tilt_max: float
     min_up_accel: float
-    max_accel_xy: float
+    max_thrust_accel: float
     integral_limit: float
+    integral_band: float
+    integral_velocity_band: float
     allocation: AllocationConstants
 
 
@@ -211,10 +237,17 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     atx = (vdx - (vx + ts * (-kdm * vx))) / ts
     aty = (vdy - (vy + ts * (-kdm * vy))) / ts
     atz = (vdz - (vz + ts * (-kdm * vz) + ts * k.gravity)) / ts
-    # 3. tilt limit (keep the vertical part) and collective
-    up = mx(-atz, k.min_up_accel)
+    # 3. the thrust vector within its bounds, then the collective. The thesis's root choice
+    #    within bounds (docs/thesis.md §2.1, eqs. 2.7-2.9: with no solution in bounds, the input
+    #    in bounds with the least |p(u)|, i.e. nearest the desired next state), taken row block
+    #    by row block in priority order (PX4's vertical-priority thrust limiting): the vertical
+    #    row first (kept, within [min_up_accel, max_thrust_accel]), then the horizontal rows
+    #    within the disk the tilt limit and the remaining thrust leave, where the point nearest
+    #    the demand is the demand scaled down in its own direction.
+    amax = k.max_thrust_accel
+    up = mn(mx(-atz, k.min_up_accel), amax)
     h_norm = ops.hypot(atx, aty)
-    h_max = mn(up * k.tan_tilt_max, k.max_accel_xy)
+    h_max = mn(up * k.tan_tilt_max, ops.sqrt(mx(amax * amax - up * up, 0.0)))
     tilt_limited = h_norm > h_max
     scale = ops.where(tilt_limited, h_max / mx(h_norm, 1e-12), 1.0)
     atx, aty, atz = atx * scale, aty * scale, -up
@@ -256,13 +289,27 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     # 6. allocation with torque priority
     alloc = allocate_kernel(thrust, tau_x, tau_y, tau_z, k.allocation, ops)
 
-    # integral of the position error, frozen while the outer loop is saturated
+    # integral of the position error with anti-windup (CascadeGains): frozen while the thrust
+    # vector or the allocation is limited, and on an axis in a transient; the error clipped
     frozen = tilt_limited | alloc[2]
-    lim = k.integral_limit
+    lim, band, vband = k.integral_limit, k.integral_band, k.integral_velocity_band
+    clip = ops.clip
     new_integral = (
-        ops.where(frozen, ix, ops.clip(ix + ts * ex, -lim, lim)),
-        ops.where(frozen, iy, ops.clip(iy + ts * ey, -lim, lim)),
-        ops.where(frozen, iz, ops.clip(iz + ts * ez, -lim, lim)),
+        ops.where(
+            frozen | (abs(vx - vx_ref) > vband),
+            ix,
+            clip(ix + ts * clip(ex, -band, band), -lim, lim),
+        ),
+        ops.where(
+            frozen | (abs(vy - vy_ref) > vband),
+            iy,
+            clip(iy + ts * clip(ey, -band, band), -lim, lim),
+        ),
+        ops.where(
+            frozen | (abs(vz - vz_ref) > vband),
+            iz,
+            clip(iz + ts * clip(ez, -band, band), -lim, lim),
+        ),
     )
     return (
         (vdx, vdy, vdz),
@@ -332,8 +379,10 @@ class QuadrotorCascade:
             lambda1_rate=tuple(g.dt / i for i in inertia),
             tan_tilt_max=math.tan(g.tilt_max_rad),
             min_up_accel=float(g.min_up_accel_m_s2),
-            max_accel_xy=float(g.max_accel_xy_m_s2),
+            max_thrust_accel=4.0 * params.thrust_per_u * params.u_max_v2 / params.mass_kg,
             integral_limit=float(g.integral_limit_m_s),
+            integral_band=float(g.integral_error_band_m),
+            integral_velocity_band=float(g.integral_velocity_band_m_s),
             allocation=self.allocator.constants,
         )
         self._lambda1_rows = np.tile(self.constants.lambda1_rate, (self.n_vehicles, 1))

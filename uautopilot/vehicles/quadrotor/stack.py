@@ -82,7 +82,8 @@ def to_cascade_gains(values: Mapping[str, float], base: CascadeGains) -> Cascade
         tilt_max_rad=math.radians(values["MPC_TILTMAX_AIR"]),
         min_up_accel_m_s2=values["UAP_MIN_UP_ACC"],
         integral_limit_m_s=values["UAP_INT_LIM"],
-        max_accel_xy_m_s2=values["UAP_ACC_XY_MAX"],
+        integral_error_band_m=values["UAP_INT_BAND"],
+        integral_velocity_band_m_s=values["UAP_INT_VBAND"],
     )
 
 
