@@ -44,7 +44,7 @@ SUBSTEPS = 4
 
 
 def circle_reference(t: float, radius: float, speed: float, alt: float) -> PositionSetpointNed:
-    """The circle at time t: position, velocity, acceleration (jerk is not a setpoint field)."""
+    """The circle at time t: position, velocity, acceleration and jerk."""
     w = speed / radius
     c, s = math.cos(w * t), math.sin(w * t)
     return PositionSetpointNed(
@@ -52,6 +52,7 @@ def circle_reference(t: float, radius: float, speed: float, alt: float) -> Posit
         velocity_ned=np.array([-speed * s, speed * c, 0.0]),
         acceleration_ned=np.array([-speed * w * c, -speed * w * s, 0.0]),
         yaw_rad=0.0,
+        jerk_ned=np.array([speed * w * w * s, -speed * w * w * c, 0.0]),
     )
 
 

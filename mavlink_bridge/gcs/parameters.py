@@ -216,6 +216,8 @@ def default_specs(
               "Descent speed limit"),
         _spec("MPC_ACC_HOR", r, n.accel_xy_m_s2, 0.5, 15.0, "m/s^2",
               "Horizontal acceleration of the mission setpoint"),
+        _spec("MPC_JERK_AUTO", r, n.jerk_m_s3, 1.0, 80.0, "m/s^3",
+              "Jerk limit of the mission setpoint"),
         _spec("MPC_LAND_SPEED", r, n.land_speed_m_s, 0.1, 3.0, "m/s", "Final descent speed"),
         _spec("MPC_LAND_ALT1", r, n.land_alt1_m, 0.1, 122.0, "m",
               "Height above home where the landing slow-down starts"),

@@ -84,7 +84,7 @@ def test_fly_not_on_a_terminal_prints_no_bar_and_the_same_figures():
     )
     assert out.returncode == 0 and out.stderr == ""
     # the flight is the same as before the progress observer was added
-    assert json.loads(out.stdout)["cross_track_rms_m"] == 0.01530918418279398
+    assert json.loads(out.stdout)["cross_track_rms_m"] == 0.005924865199421394
 
 
 @pytest.mark.slow

@@ -8,18 +8,29 @@ times, and recovering from 45 deg roll 1 m off a hold point without the integrat
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
+import numpy as np
 import pytest
 
-from bench.bench_cascade_limits import fly_circle, fly_recovery
+from bench.bench_cascade_limits import (
+    DT,
+    SUBSTEPS,
+    circle_reference,
+    fly_box,
+    fly_circle,
+    fly_recovery,
+)
+from sim.quadrotor import QuadrotorSim
 from uautopilot.errors import InvalidInputError
-from uautopilot.vehicles.quadrotor.cascade import CascadeGains
+from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
 
 
-def test_windy_fast_circle_is_tracked_within_7_cm_rms():
-    # before: 0.73 m RMS, 2.1 m max, an 8 m/s^2 acceleration limit bound in 56 % of the steps
+def test_windy_fast_circle_is_tracked_within_6_5_cm_rms():
+    # before: 0.73 m RMS, 2.1 m max, an 8 m/s^2 acceleration limit bound in 56 % of the steps;
+    # now 0.045 m RMS, 0.093 m max
     result = fly_circle()
-    assert result["rms"] < 0.07
+    assert result["rms"] < 0.065
     assert result["max"] < 0.15
     assert 0.0 < result["tilt"] < 0.15  # the 45 deg tilt limit does bind, and tracking holds
 
@@ -41,3 +52,34 @@ def test_negative_anti_windup_band_is_refused_by_name(name):
 
 def test_default_tilt_limit_is_px4s():
     assert CascadeGains().tilt_max_rad == pytest.approx(math.radians(45.0))  # MPC_TILTMAX_AIR
+
+
+def _still_air_circle_rms(with_jerk: bool) -> float:
+    plant = QuadrotorSim(substeps=SUBSTEPS)
+    ctl = QuadrotorCascade()
+    x = np.zeros(12)
+    start = circle_reference(0.0, 5.0, 5.0, 10.0)
+    x[0:3], x[3:6] = start.position_ned, start.velocity_ned
+    errors = []
+    for k in range(round(6.0 / DT)):
+        sp = circle_reference(k * DT, 5.0, 5.0, 10.0)
+        x = plant.step(x, ctl.step(x, sp if with_jerk else replace(sp, jerk_ned=None), DT), DT)
+        if k * DT >= 2.0:
+            ref = circle_reference((k + 1) * DT, 5.0, 5.0, 10.0).position_ned
+            errors.append(float(np.linalg.norm(x[0:3] - ref)))
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def test_jerk_feed_forward_turns_the_attitude_with_the_reference():
+    # the attitude-rate feed-forward from the jerk (differential flatness): without it the
+    # attitude lags the turning thrust direction (0.036 m RMS at 5 m/s on r = 5 m, 0.0028 m
+    # with it, measured)
+    with_jerk, without = _still_air_circle_rms(True), _still_air_circle_rms(False)
+    assert with_jerk < 0.005 and without > 5.0 * with_jerk
+
+
+def test_box_at_2_m_s_flies_with_far_less_tilt_than_the_unsmoothed_reference():
+    # before the jerk-limited reference: 31.8 deg (3 m/s^2 acceleration steps); now 19.2 deg
+    result = fly_box()
+    assert result["done"] == "8/8"
+    assert result["tilt"] < 22.0

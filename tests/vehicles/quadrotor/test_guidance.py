@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from tests.support.common import HOME, MISSIONS
+from tests.vehicles.quadrotor.test_smoothing import seven_piece_time
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.formats import parse_plan
 from uautopilot.mission.model import (
@@ -139,13 +140,15 @@ def _mode_changes(events):
 # ------------------------------------------------------------------ takeoff
 
 
+CLIMB_LIMITS = (P.max_climb_speed_m_s, P.accel_z_m_s2, P.jerk_m_s3)
+
+
 @pytest.mark.parametrize(
     ("alt", "expected_s"),
     [
-        # triangular speed profile below v^2/a = 3 m: t = 2 sqrt(d / a)
-        (None, 2.0 * math.sqrt(P.takeoff_alt_m / P.accel_z_m_s2)),
-        # trapezoid: t = d / v + v / a
-        (6.0, 6.0 / P.max_climb_speed_m_s + P.max_climb_speed_m_s / P.accel_z_m_s2),
+        # the jerk-limited rest-to-rest time (the seven-piece closed form)
+        (None, seven_piece_time(P.takeoff_alt_m, *CLIMB_LIMITS)),
+        (6.0, seven_piece_time(6.0, *CLIMB_LIMITS)),
     ],
 )
 def test_arm_and_takeoff_reaches_the_altitude_and_reports_hold(alt, expected_s):
@@ -300,8 +303,9 @@ def test_hold_mid_leg_brakes_on_the_leg_and_resume_completes():
     for _ in range(round(8.0 / DT)):
         out = sim.step()
     assert out.phase is NavPhase.HOLD and out.mission_state is MissionState.PAUSED
-    # braking at accel_xy from 2 m/s: v^2 / (2 a) = 0.667 m further along the leg
-    expected = at_request + v / speed * (speed**2 / (2.0 * P.accel_xy_m_s2))
+    # the jerk-limited stop from 2 m/s cruise: 2 < a^2 / J, a triangle of deceleration of
+    # 2 sqrt(v / J) s, so v sqrt(v / J) = 1.414 m further along the leg
+    expected = at_request + v / speed * (speed * math.sqrt(speed / P.jerk_m_s3))
     np.testing.assert_allclose(sim.x[0:3], expected, atol=1e-6)
     held = np.array(sim.positions[-round(5.0 / DT) :])
     assert np.ptp(held, axis=0).max() == 0.0  # still for the last 5 s
@@ -388,10 +392,13 @@ def test_land_lands_where_it_is_at_the_landing_speed():
     out = sim.run(30.0, lambda o: not o.armed)
     np.testing.assert_allclose(sim.x[0:3], [3.0, -4.0, 0.0], atol=1e-9)
     assert sim.x[8] == 1.0  # yaw kept
-    # 5 m at land_speed (below land_alt2): t = d / v + v / a; the landing detector counts
-    # "still" from land_detect_speed on, the last land_detect_speed / a of the braking
-    v, a = P.land_speed_m_s, P.accel_z_m_s2
-    expected = 5.0 / v + v / a - P.land_detect_speed_m_s / a + P.land_detect_time_s
+    # 5 m at land_speed (below land_alt2), jerk-limited: v < a^2 / J, so the speed-up and
+    # the stop are triangles of acceleration of 2 sqrt(v / J) each, t = d / v + 2 sqrt(v /
+    # J); the landing detector counts "still" from land_detect_speed on, the last
+    # sqrt(2 land_detect_speed / J) of the stop (v = J tau^2 / 2 at tau before the end)
+    v, j = P.land_speed_m_s, P.jerk_m_s3
+    still = math.sqrt(2.0 * P.land_detect_speed_m_s / j)
+    expected = 5.0 / v + 2.0 * math.sqrt(v / j) - still + P.land_detect_time_s
     assert abs((len(sim.outputs) - start) * DT - expected) < 0.03
     assert out.events == (
         Landed(),
@@ -597,8 +604,8 @@ def test_mission_selected_on_the_ground_disarmed_waits_for_arming():
     for _ in range(50):
         out = sim.step()
     assert out.mission_state is MissionState.ACTIVE and out.landed_state is LandedState.TAKEOFF
-    # 0.2 s of climb at accel_z from rest: a t^2 / 2 = 0.06 m
-    assert sim.x[2] == pytest.approx(-0.5 * P.accel_z_m_s2 * (51 * DT) ** 2, rel=0.05)
+    # 0.2 s of climb from rest, its acceleration ramping at the jerk limit: J t^3 / 6
+    assert sim.x[2] == pytest.approx(-P.jerk_m_s3 * (50 * DT) ** 3 / 6.0, rel=0.05)
 
 
 def test_a_commanded_speed_and_new_parameters_take_effect_in_flight():

@@ -296,8 +296,9 @@ def test_set_params_changes_speed_in_flight():
     flight.run(60.0, until=lambda o: o.current_seq == 2 and o.setpoint.position_ned[0] > 10.0)
     assert np.hypot(*flight.outputs[-1].setpoint.velocity_ned[:2]) == pytest.approx(2.0)
     flight.nav.set_params(replace(flight.nav.params, cruise_speed_m_s=1.0))
-    # decelerating from 2 to 1 m/s at 3 m/s^2 takes 1/3 s
-    for _ in range(round((1.0 / 3.0) / DT) + 1):
+    # decelerating from 2 to 1 m/s, jerk-limited: 1 m/s < a^2 / J, a triangle of
+    # deceleration of 2 sqrt(1 / J) = 1 s
+    for _ in range(round(2.0 * math.sqrt(1.0 / flight.nav.params.jerk_m_s3) / DT) + 1):
         flight.step()
     speed = np.hypot(*flight.outputs[-1].setpoint.velocity_ned[:2])
     assert speed == pytest.approx(1.0, abs=1e-9)
@@ -410,8 +411,9 @@ def test_hold_brakes_on_the_line_and_resume_finishes():
     for _ in range(int(5.0 / DT)):
         out = flight.step()
     assert out.mode == NavMode.HOLD and out.phase == NavPhase.HOLD
-    # braking from 2 m/s at 3 m/s^2 takes 2^2 / (2 * 3) = 0.667 m
-    assert out.setpoint.position_ned[0] - x_at_command == pytest.approx(2.0**2 / 6.0, abs=0.01)
+    # the jerk-limited stop from 2 m/s (2 < a^2 / J: a triangle): v sqrt(v / J) = 1.414 m
+    stop = 2.0 * math.sqrt(2.0 / flight.nav.params.jerk_m_s3)
+    assert out.setpoint.position_ned[0] - x_at_command == pytest.approx(stop, abs=0.01)
     np.testing.assert_allclose(out.setpoint.position_ned[1:], [0, -5.0], atol=1e-9)
     assert flight.nav.command_resume()
     flight.run(60.0)
@@ -431,7 +433,8 @@ def test_commanded_land_and_rtl():
     events = flight.events()
     assert MissionComplete() not in events and events[-2:] == [Landed(), DisarmRequested()]
     assert flight.outputs[-1].mode == NavMode.LAND
-    assert 10.0 < flight.pos[0] < 11.0 and flight.pos[2] == pytest.approx(0.0, abs=1e-12)
+    # the jerk-limited stop from 2 m/s: v sqrt(v / J) = 1.414 m on from x = 10 m
+    assert 11.4 < flight.pos[0] < 11.5 and flight.pos[2] == pytest.approx(0.0, abs=1e-12)
     assert not flight.nav.command_rtl()  # landed: nothing to return from
 
     flight = Flight(mission, NavigatorParams(rtl_alt_m=8.0))
@@ -541,3 +544,27 @@ def test_hold_during_the_final_landing_then_resume_lands():
     assert flight.nav.command_resume()
     flight.run(60.0)
     assert flight.events()[-3:] == [Landed(), MissionComplete(), DisarmRequested()]
+
+
+def test_the_reference_is_jerk_limited_and_its_feed_forward_consistent():
+    # PX4's auto trajectories (MPC_JERK_AUTO): the carrot's acceleration never steps
+    mission = local_mission(
+        (MavCmd.NAV_TAKEOFF, None, None, 5.0),
+        (MavCmd.NAV_WAYPOINT, 20.0, 0.0, 5.0, 0.0, 0.0, 0.0, NAN),
+        (MavCmd.NAV_WAYPOINT, 20.0, 20.0, 8.0, 0.0, 0.0, 0.0, NAN),
+    )
+    flight = Flight(mission).run(200.0)
+    assert flight.outputs[-1].phase == NavPhase.LANDED
+    p = flight.nav.params
+    sps = [o.setpoint for o in flight.outputs]
+    pos = np.array([s.position_ned for s in sps])
+    vel = np.array([s.velocity_ned for s in sps])
+    acc = np.array([s.acceleration_ned for s in sps])
+    jerk = np.array([s.jerk_ned for s in sps])
+    assert np.linalg.norm(jerk, axis=1).max() <= p.jerk_m_s3 * (1.0 + 1e-9)
+    assert np.linalg.norm(acc[:, :2], axis=1).max() <= p.accel_xy_m_s2 + 1e-9
+    assert np.abs(acc[:, 2]).max() <= p.accel_z_m_s2 + 1e-9
+    # the jerk is the acceleration's rate, and the acceleration is continuous
+    np.testing.assert_allclose(np.diff(acc, axis=0) / DT, jerk[1:], atol=1e-6)
+    # the velocity is the position's rate (to the jerk term of one period)
+    np.testing.assert_allclose(np.diff(pos, axis=0) / DT, vel[1:], atol=p.accel_xy_m_s2 * DT)

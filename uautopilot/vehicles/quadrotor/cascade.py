@@ -10,7 +10,8 @@ cascade that keeps to the U-state-space idea (thesis eqs. 4.14, 4.20-4.21) at ev
    v(k+1) = lambda0 + lambda1 f with lambda0 = v + Ts (g e3 - (kd/m) v), lambda1 = Ts / m, so
    f/m = (v_d - v)/Ts + (kd/m) v - g e3 (NED, f is the thrust force; eq. 4.21 row by row).
 3. Collective from f projected on the current thrust axis; desired roll and pitch from the
-   direction of f at the desired yaw (ZYX). Where f is out of bounds (tilt beyond
+   direction of f at the desired yaw (ZYX), and their feed-forward rates from the reference's
+   jerk (differential flatness). Where f is out of bounds (tilt beyond
    MPC_TILTMAX_AIR, or more thrust than the rotors give) the vertical row keeps its value and
    the horizontal rows get the admissible value nearest theirs, in their direction (PX4's
    vertical-priority thrust limiting; see ``cascade_kernel``).
@@ -208,10 +209,10 @@ class CascadeConstants:
 def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps):
     """One control period of the cascade for one vehicle (floats) or N (rows), steps 1-6.
 
-    s: the 12 state components; ref: 9 components [position (3), feed-forward velocity (3),
-    feed-forward acceleration (3)] of the setpoint; integral: the 3 components of the integral
-    of the position error; yaw_d: the desired yaw. With ``FLOAT_OPS`` every component is a
-    float, with ``ARRAY_OPS`` a row of N vehicles.
+    s: the 12 state components; ref: 12 components [position (3), feed-forward velocity (3),
+    feed-forward acceleration (3), feed-forward jerk (3)] of the setpoint; integral: the 3
+    components of the integral of the position error; yaw_d: the desired yaw. With
+    ``FLOAT_OPS`` every component is a float, with ``ARRAY_OPS`` a row of N vehicles.
 
     Returns (v_d, a_thr, att_d, w_d, lambda0_w, wrench, allocation, tilt_limited,
     new_integral), each a tuple of components (3, or 4 for the wrench) except
@@ -219,7 +220,20 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     the inputs are finite and the wrench too (``allocate_kernel`` expects a finite one).
     """
     x, y, z, vx, vy, vz, phi, theta, psi, p, q, r = s
-    px_ref, py_ref, pz_ref, vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref = ref
+    (
+        px_ref,
+        py_ref,
+        pz_ref,
+        vx_ref,
+        vy_ref,
+        vz_ref,
+        ax_ref,
+        ay_ref,
+        az_ref,
+        jx_ref,
+        jy_ref,
+        jz_ref,
+    ) = ref
     ix, iy, iz = integral
     ts = k.ts
     mn, mx = ops.minimum, ops.maximum
@@ -260,16 +274,36 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     norm = ops.sqrt(atx * atx + aty * aty + atz * atz)  # >= min_up_accel > 0
     zdx, zdy, zdz = -atx / norm, -aty / norm, -atz / norm
     cy, sy = ops.cos(yaw_d), ops.sin(yaw_d)
-    phi_d = ops.asin(ops.clip(-(-sy * zdx + cy * zdy), -1.0, 1.0))
-    theta_d = ops.atan2(cy * zdx + sy * zdy, zdz)
+    m1, m2 = -sy * zdx + cy * zdy, cy * zdx + sy * zdy
+    phi_d = ops.asin(ops.clip(-m1, -1.0, 1.0))
+    theta_d = ops.atan2(m2, zdz)
+    # feed-forward Euler rates of the desired attitude from the reference's jerk (differential
+    # flatness, Mellinger and Kumar 2011, eq. (7): the thrust axis turns at
+    # dz/dt = -(da - (n . da) n) / |a|, n = a / |a|, with da/dt the rate of the thrust
+    # acceleration, here j_ref + (kd/m) a_ref from the inverted rows; the yaw rate's share is
+    # left out). None while the thrust vector is limited (its direction is the limit's).
+    dax, day, daz = jx_ref + kdm * ax_ref, jy_ref + kdm * ay_ref, jz_ref + kdm * az_ref
+    along = -(zdx * dax + zdy * day + zdz * daz)  # n . da, n = -z_d
+    inv = ops.where(tilt_limited, 0.0, 1.0 / norm)
+    dzx, dzy, dzz = (
+        -(dax + along * zdx) * inv,
+        -(day + along * zdy) * inv,
+        -(daz + along * zdz) * inv,
+    )
+    dm1, dm2 = -sy * dzx + cy * dzy, cy * dzx + sy * dzy
+    phi_d_rate = -dm1 / ops.sqrt(mx(1.0 - m1 * m1, 1e-9))
+    theta_d_rate = (zdz * dm2 - m2 * dzz) / mx(m2 * m2 + zdz * zdz, 1e-9)
 
-    # 4. inner loop: desired next Euler rates, then body rates through (5.16)
+    # 4. inner loop: desired next Euler rates (the feed-forward rate plus the design's row on
+    #    [angle error, Euler rate error]), then body rates through (5.16)
     tth = sth / cth
     qs_rc = q * sphi + r * cphi
     ra, rr = k.row_att
     ya, yr = k.row_yaw
-    eta_x = ra * wrap_angle(phi - phi_d) + rr * (p + qs_rc * tth)
-    eta_y = ra * wrap_angle(theta - theta_d) + rr * (q * cphi - r * sphi)
+    eta_x = phi_d_rate + ra * wrap_angle(phi - phi_d) + rr * (p + qs_rc * tth - phi_d_rate)
+    eta_y = (
+        theta_d_rate + ra * wrap_angle(theta - theta_d) + rr * (q * cphi - r * sphi - theta_d_rate)
+    )
     eta_z = ya * wrap_angle(psi - yaw_d) + yr * (qs_rc / cth)
     # w = W^-1 eta_dot, with W of (5.16): its rows inverted explicitly
     p_d = eta_x - sth * eta_z
@@ -435,11 +469,12 @@ class QuadrotorCascade:
         else:
             s = finite_array(state, "state", (N_STATE,)).tolist()
         self._check_dt(dt)
-        vel, acc = setpoint.velocity_ned, setpoint.acceleration_ned
+        vel, acc, jerk = setpoint.velocity_ned, setpoint.acceleration_ned, setpoint.jerk_ned
         ref = (
             setpoint.position_ned.tolist()
             + (_ZERO3 if vel is None else vel.tolist())
             + (_ZERO3 if acc is None else acc.tolist())
+            + (_ZERO3 if jerk is None else jerk.tolist())
         )
         # one finiteness sweep over every float (the setpoint checked itself when built, but
         # its arrays can be written to since)
@@ -468,23 +503,30 @@ class QuadrotorCascade:
     def _refuse_non_finite(state, setpoint: PositionSetpointNed) -> None:
         """Raise the error that names the non-finite input (the sum may also just overflow)."""
         finite_array(state, "state", (N_STATE,))
-        for name in ("position_ned", "velocity_ned", "acceleration_ned"):
+        for name in ("position_ned", "velocity_ned", "acceleration_ned", "jerk_ned"):
             value = getattr(setpoint, name)
             if value is not None:
                 finite_array(value, f"setpoint {name}", (3,))
 
     # --- N vehicles -------------------------------------------------------------------------
 
-    def step_batch(self, states, position_ned, velocity_ned, acceleration_ned, yaw_rad, dt):
-        """states (N, 12); references (N, 3); yaw_rad (N,) or None (hold); returns u (N, 4)."""
+    def step_batch(
+        self, states, position_ned, velocity_ned, acceleration_ned, yaw_rad, dt, jerk_ned=None
+    ):
+        """states (N, 12); references (N, 3) (jerk_ned None: zero); yaw_rad (N,) or None
+        (hold); returns u (N, 4)."""
         self._check_dt(dt)
         n = self.n_vehicles
         x = finite_array(states, "state", (n, N_STATE))
         p_ref = finite_array(position_ned, "setpoint position_ned", (n, 3))
         v_ref = finite_array(velocity_ned, "setpoint velocity_ned", (n, 3))
         a_ref = finite_array(acceleration_ned, "setpoint acceleration_ned", (n, 3))
+        if jerk_ned is None:
+            j_ref = np.zeros((n, 3))
+        else:
+            j_ref = finite_array(jerk_ned, "setpoint jerk_ned", (n, 3))
         s = np.ascontiguousarray(x.T)  # (12, N): one contiguous row per component
-        ref = np.concatenate([p_ref.T, v_ref.T, a_ref.T])  # (9, N)
+        ref = np.concatenate([p_ref.T, v_ref.T, a_ref.T, j_ref.T])  # (12, N)
         if yaw_rad is None:
             if self._yaw_hold is None:
                 self._yaw_hold = s[PSI].copy()

@@ -7,12 +7,15 @@ disarm requests and the events (MISSION_CURRENT, MISSION_ITEM_REACHED, ...).
 
 How a mission is flown (PX4's multicopter mission behaviour, simplified):
 - The setpoint is a "carrot" that moves along the straight line from where the previous item
-  ended to the next item's position, with a trapezoidal speed profile: it accelerates at the
-  acceleration limit to the cruise speed and decelerates to stop exactly at the item, so the
-  setpoint never jumps and always lies on the leg line. Feed-forward velocity and acceleration
-  are the carrot's own. Horizontal speed is limited by the cruise speed (DO_CHANGE_SPEED
-  overrides it), vertical speed by the climb and descent limits; a sloped leg gets the speed
-  that respects both.
+  ended to the next item's position, with a jerk-limited speed profile (PX4's auto
+  trajectories, ``uautopilot.vehicles.quadrotor.smoothing``): its acceleration changes at most
+  at jerk_m_s3 (MPC_JERK_AUTO) up to the acceleration limit, it reaches the cruise speed and
+  brakes to stop exactly at the item, so the setpoint never jumps, its velocity and
+  acceleration are continuous, and it always lies on the leg line. Feed-forward velocity,
+  acceleration and jerk are the carrot's own (along the line; on a curve the lateral
+  acceleration is left to the controller's feedback). Horizontal speed is limited by the
+  cruise speed (DO_CHANGE_SPEED overrides it), vertical speed by the climb and descent
+  limits; a sloped leg gets the speed that respects both.
 - Like PX4's MPC_XY_ERR_MAX, the carrot waits for a vehicle that falls behind: its progress
   slows linearly from full speed at a tracking error of max_tracking_error/2 to a stop at
   max_tracking_error (PX4 starts slowing at zero error; a dead band keeps a well-tracking
@@ -115,6 +118,7 @@ from uautopilot.vehicles.events import (
     NavEvent,
 )
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
+from uautopilot.vehicles.quadrotor.smoothing import advance, stop_distance
 
 _MIN_HEADING_LEG_M = 0.5  # shorter horizontal legs keep the heading instead of facing along
 _EPS = 1e-12
@@ -129,6 +133,7 @@ class NavigatorParams:
     max_speed_xy_m_s: cap on any horizontal speed, DO_CHANGE_SPEED included (MPC_XY_VEL_MAX).
     max_climb_speed_m_s, max_descent_speed_m_s: vertical speed limits (MPC_Z_VEL_MAX_UP/DN).
     accel_xy_m_s2, accel_z_m_s2: acceleration limits of the carrot (MPC_ACC_HOR, MPC_ACC_DOWN_MAX).
+    jerk_m_s3: jerk limit of the carrot along its line (MPC_JERK_AUTO, PX4's default 4 m/s^3).
     acceptance_radius_m: horizontal acceptance radius when an item gives 0 or NaN (PX4's
         NAV_ACC_RAD is 10 m, sized for fixed wings; 1 m here).
     alt_acceptance_m: vertical acceptance (NAV_MC_ALT_RAD).
@@ -149,6 +154,7 @@ class NavigatorParams:
     max_descent_speed_m_s: float = 1.5
     accel_xy_m_s2: float = 3.0
     accel_z_m_s2: float = 3.0
+    jerk_m_s3: float = 4.0
     acceptance_radius_m: float = 1.0
     alt_acceptance_m: float = 0.8
     takeoff_alt_m: float = 2.5
@@ -275,21 +281,6 @@ class NavigatorOutput:
     events: tuple[NavEvent, ...]
     arm_request: bool
     disarm_request: bool
-
-
-def _braking_speed(distance: float, accel: float, dt: float) -> float:
-    """Highest speed from which the carrot stops within ``distance`` braking at ``accel``.
-
-    Discrete form of sqrt(2 a d) for the update s += v dt, v -= a dt: from v = m a dt the
-    carrot covers a dt^2 m (m + 1) / 2, so m = (sqrt(1 + 8 d / (a dt^2)) - 1) / 2. Following
-    this curve needs exactly a dt of deceleration per step, so the carrot arrives without
-    overshoot or a velocity jump larger than a dt (the continuous curve lags by a dt / 2 and
-    ends in a jump).
-    """
-    if not math.isfinite(distance):
-        return math.inf
-    step = accel * dt * dt
-    return accel * dt * 0.5 * (math.sqrt(1.0 + 8.0 * max(distance, 0.0) / step) - 1.0)
 
 
 def _cmd_text(command: int) -> str:
@@ -444,6 +435,8 @@ class _Line:
             self.end = end.copy()
         self.s = 0.0
         self.v = 0.0
+        self.a = 0.0  # along the line (smoothing.advance)
+        self.braking = False
 
     @property
     def arrived(self) -> bool:
@@ -481,6 +474,8 @@ class _Curve:
         self.length = float(self._cum[-1])
         self.s = 0.0
         self.v = 0.0
+        self.a = 0.0  # along the line (smoothing.advance)
+        self.braking = False
         turn = [
             math.acos(max(-1.0, min(1.0, float(a @ b))))
             for a, b in zip(self._dirs[:-1], self._dirs[1:], strict=True)
@@ -583,6 +578,7 @@ class Navigator:
         self._carrot = np.zeros(3)
         self._vel = np.zeros(3)
         self._acc = np.zeros(3)
+        self._jerk = np.zeros(3)
         self._yaw_sp = 0.0
         self._speed_xy: float | None = None  # DO_CHANGE_SPEED overrides
         self._speed_up: float | None = None
@@ -692,9 +688,7 @@ class Navigator:
                 self._begin_item(0)
         if self._phase == NavPhase.WAIT_ARM:
             if state.armed is not False:
-                first = next(
-                    (li for li in self._mission.items if li.command in NAV_COMMANDS), None
-                )
+                first = next((li for li in self._mission.items if li.command in NAV_COMMANDS), None)
                 if first is not None and first.command in _LIFT_INTO:
                     height = self._params.takeoff_alt_m
                     if first.down_m is not None:
@@ -718,6 +712,7 @@ class Navigator:
                 velocity_ned=velocity.copy(),
                 acceleration_ned=acceleration.copy(),
                 yaw_rad=wrap_angle(self._yaw_sp),
+                jerk_ned=(np.zeros(3) if still else self._jerk).copy(),
             ),
             phase=self._phase,
             mode=self._mode,
@@ -1050,7 +1045,8 @@ class Navigator:
         act = self._active
         if act is not None and act.line is not None and act.line.v > 0 and not act.line.arrived:
             _, accel = self._limits(act)
-            act.line.truncate(act.line.s + act.line.v**2 / (2.0 * accel))
+            line = act.line
+            line.truncate(line.s + stop_distance(line.v, line.a, accel, self._params.jerk_m_s3))
             brake = _Stage(_Kind.LEG, NavPhase.CRUISE, check_vehicle=False)
             braking = _Active(brake)
             braking.line = act.line
@@ -1146,6 +1142,7 @@ class Navigator:
         self._phase = stage.phase
         self._vel = np.zeros(3)
         self._acc = np.zeros(3)
+        # the jerk is kept: it is the last period's, the one that brought the acceleration to 0
 
     def _stage_done(self) -> None:
         if self._queue:
@@ -1171,6 +1168,7 @@ class Navigator:
         self._disarm_request = True
         self._vel = np.zeros(3)
         self._acc = np.zeros(3)
+        self._jerk = np.zeros(3)
 
     # -- running a stage ----------------------------------------------------------------------
 
@@ -1224,30 +1222,33 @@ class Navigator:
         if line.arrived:
             self._vel = np.zeros(3)
             self._acc = np.zeros(3)
+            self._jerk = np.zeros(3)
             return
         stretch = self._stretch(state)
         dt_traj = dt * stretch
         if dt_traj <= 0:
             self._vel = np.zeros(3)
             self._acc = np.zeros(3)
+            self._jerk = np.zeros(3)
             return
         speed, accel = self._limits(act)
-        remaining = line.length - line.s
-        brake = _braking_speed(remaining, accel, dt_traj)
-        target = min(speed, brake)
-        v0 = line.v
-        if target >= v0:
-            v1 = min(target, v0 + accel * dt_traj)
-        else:
-            v1 = max(target, v0 - accel * dt_traj)
-        v1 = max(v1, 0.0)
-        s1 = line.s + v1 * dt_traj
-        if s1 >= line.length:
-            s1, v1 = line.length, 0.0
-        line.s, line.v = s1, v1
+        a0 = line.a
+        line.s, line.v, line.a, line.braking = advance(
+            line.s,
+            line.v,
+            line.a,
+            line.length,
+            speed,
+            accel,
+            self._params.jerk_m_s3,
+            dt_traj,
+            line.braking,
+        )
         self._carrot = line.point()
-        self._vel = line.u * (v1 * stretch)
-        self._acc = line.u * ((v1 - v0) / dt * stretch)
+        # in the vehicle's time t = tau / stretch: d/dt = stretch d/dtau
+        self._vel = line.u * (line.v * stretch)
+        self._acc = line.u * (line.a * stretch * stretch)
+        self._jerk = line.u * ((line.a - a0) / dt_traj * stretch**3)
 
     def _turn(self, act: _Active, dt: float) -> None:
         point = None
@@ -1319,6 +1320,7 @@ class Navigator:
         else:
             self._vel = np.zeros(3)
             self._acc = np.zeros(3)
+            self._jerk = np.zeros(3)
         self._turn(act, dt)
         if kind == _Kind.LEG:
             done = self._accepts(act, state)

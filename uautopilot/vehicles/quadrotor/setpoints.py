@@ -22,12 +22,14 @@ class PositionSetpointNed:
     velocity_ned: (3,) feed-forward velocity, m/s, or None.
     acceleration_ned: (3,) feed-forward acceleration, m/s^2, or None.
     yaw_rad: heading, rad (0 = north, positive clockwise seen from above), or None to hold.
+    jerk_ned: (3,) feed-forward jerk, m/s^3, or None (the attitude-rate feed-forward).
     """
 
     position_ned: np.ndarray
     velocity_ned: np.ndarray | None = None
     acceleration_ned: np.ndarray | None = None
     yaw_rad: float | None = None
+    jerk_ned: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         # built every control period (by the navigator): finite float64 (3,) arrays and finite
@@ -37,7 +39,7 @@ class PositionSetpointNed:
             object.__setattr__(
                 self, "position_ned", finite_array(self.position_ned, "position_ned", (3,))
             )
-        for name in ("velocity_ned", "acceleration_ned"):
+        for name in ("velocity_ned", "acceleration_ned", "jerk_ned"):
             value = getattr(self, name)
             if value is not None and not _finite_vector3(value):
                 object.__setattr__(self, name, finite_array(value, name, (3,)))

@@ -59,6 +59,7 @@ def to_navigator_params(values: Mapping[str, float], base: NavigatorParams) -> N
         max_climb_speed_m_s=values["MPC_Z_VEL_MAX_UP"],
         max_descent_speed_m_s=values["MPC_Z_VEL_MAX_DN"],
         accel_xy_m_s2=values["MPC_ACC_HOR"],
+        jerk_m_s3=values["MPC_JERK_AUTO"],
         land_speed_m_s=values["MPC_LAND_SPEED"],
         land_alt1_m=values["MPC_LAND_ALT1"],
         land_alt2_m=values["MPC_LAND_ALT2"],
