@@ -45,7 +45,7 @@ def test_the_axis_loops_are_the_jacobian_of_the_real_controller_and_euler_plant(
     )
 
     def step(z):  # cascade_kernel (the flying code) + the true vehicle's Euler U-model
-        res = cascade_kernel(list(z[:12]), [0.0] * 9, tuple(z[12:]), 0.0, k, FLOAT_OPS)
+        res = cascade_kernel(list(z[:12]), [0.0] * 12, tuple(z[12:]), 0.0, k, FLOAT_OPS)
         x = np.asarray(z[:12])
         return np.concatenate([x + k.ts * derivative(x, np.array(res[6][1]), true), res[8]])
 

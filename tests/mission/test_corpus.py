@@ -13,6 +13,7 @@ only flown for the bounded time, to keep the suite short.
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -22,11 +23,17 @@ from sim.flight import FlightConfig, fly_mission
 from uautopilot.cli.mission_files import load_mission
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import MissionError
+from uautopilot.vehicles.quadrotor.cascade import CascadeGains
 
 CORPUS = Path(__file__).resolve().parents[1] / "data" / "missions"
 FILES = sorted(p.name for p in CORPUS.iterdir() if p.name != "SOURCES.md")
 
 # Flown to completion here: (file, items it has, photos it takes).
+#: the cascade's tilt limit (MPC_TILTMAX_AIR) and 1 deg of attitude overshoot: the MAVSDK
+#: sample's items are at 15 m AMSL (frame 5), below home, so it flies along the ground, where
+#: the limit binds
+TILT_BOUND_DEG = math.degrees(CascadeGains().tilt_max_rad) + 1.0
+
 COMPLETE = {
     "px4_MC_mission_box.plan": (6, 0),
     "qgc_SectionTest.plan": (5, 0),
@@ -187,7 +194,7 @@ def test_short_missions_fly_to_completion(name):
     assert s.completed and s.reason == "mission complete", name
     assert (s.items_reached, s.items_total) == (items, items)
     assert len(s.photos) == photos
-    assert s.max_tilt_deg < 45.0
+    assert s.max_tilt_deg < TILT_BOUND_DEG
 
 
 @pytest.mark.parametrize("name", sorted(LONG))
@@ -199,7 +206,7 @@ def test_long_missions_fly_their_first_items_in_a_bounded_time(name):
     assert s.items_total == items and s.reason == "timeout"
     order = [int(label.split()[1]) for _, label in result.events if label.startswith("ItemR")]
     assert len(order) >= at_least and order[:at_least] == list(range(1, at_least + 1))
-    assert s.max_tilt_deg < 45.0
+    assert s.max_tilt_deg < TILT_BOUND_DEG
 
 
 @pytest.mark.slow

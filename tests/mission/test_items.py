@@ -270,7 +270,9 @@ def test_condition_distance_fires_within_the_distance_of_the_next_waypoint():
 
 
 def test_trigger_distance_photo_positions_are_every_d_metres():
-    d, length = 10.0, 40.0
+    # each photo is taken once the vehicle is d from the last one, a few mm further each time,
+    # so a leg of exactly 4 d would leave its last photo to overshoot: 40.5 m
+    d, length = 10.0, 40.5
     m = mission(
         TAKEOFF,
         at(0, 0),

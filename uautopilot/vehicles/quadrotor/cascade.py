@@ -77,15 +77,15 @@ class CascadeGains:
     acceleration limits are the reference's (the navigator's MPC_ACC_HOR, MPC_JERK_AUTO), as in
     PX4: a limit on the controller's acceleration would also cut what it needs to cancel drag
     and wind (the 8 m/s^2 limit this controller had bound in 56 % of the steps of a 5 m/s
-    circle in 5 m/s wind, RMS error 0.73 m against 0.066 m without it;
-    ``bench/bench_cascade_limits.py``).
+    circle in 5 m/s wind, RMS error 0.73 m against 0.066 m without it, 0.045 m with the jerk
+    feed-forward too; ``bench/bench_cascade_limits.py``).
 
     Anti-windup of the position-error integral (it is there for steady offsets: wind, mass,
     thrust mismatch): frozen while the thrust vector or the allocation is limited; the error
     it integrates is clipped to ``integral_error_band_m``; and it does not integrate while an
     axis's velocity error exceeds ``integral_velocity_band_m_s`` (a transient, not an offset).
-    45 deg recovery 1 m above / below a hold point to |error| < 2 cm: 2.96 / 3.10 s without
-    the two bands, 1.43 / 1.19 s with them.
+    45 deg recovery 1 m above / below a hold point to |error| < 2 cm: 2.97 / 3.38 s without
+    the two bands, 1.43 / 1.59 s with them (same limits).
     """
 
     dt: float = 0.004
@@ -278,10 +278,10 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     phi_d = ops.asin(ops.clip(-m1, -1.0, 1.0))
     theta_d = ops.atan2(m2, zdz)
     # feed-forward Euler rates of the desired attitude from the reference's jerk (differential
-    # flatness, Mellinger and Kumar 2011, eq. (7): the thrust axis turns at
-    # dz/dt = -(da - (n . da) n) / |a|, n = a / |a|, with da/dt the rate of the thrust
+    # flatness, Mellinger and Kumar, ICRA 2011, section III, their h_omega: the thrust axis
+    # turns at dz/dt = -(da - (n . da) n) / |a|, n = a / |a|, with da/dt the rate of the thrust
     # acceleration, here j_ref + (kd/m) a_ref from the inverted rows; the yaw rate's share is
-    # left out). None while the thrust vector is limited (its direction is the limit's).
+    # left out). Zero while the thrust vector is limited (its direction is the limit's).
     dax, day, daz = jx_ref + kdm * ax_ref, jy_ref + kdm * ay_ref, jz_ref + kdm * az_ref
     along = -(zdx * dax + zdy * day + zdz * daz)  # n . da, n = -z_d
     inv = ops.where(tilt_limited, 0.0, 1.0 / norm)
