@@ -97,3 +97,19 @@ def test_an_endless_line_cruises_at_the_speed_limit():
         s, v, a, braking = advance(s, v, a, math.inf, 2.0, 3.0, 4.0, DT, False)
         assert not braking
     assert v == pytest.approx(2.0, abs=1e-12) and a == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("j_after", [8.0, 2.0])
+def test_a_jerk_limit_changed_while_braking_still_ends_on_the_point_without_a_jump(j_after):
+    s = v = a = 0.0
+    braking = False
+    length, j = 20.0, 4.0
+    for _ in range(round(60.0 / DT)):
+        s0 = s
+        if braking and v < 1.0:
+            j = j_after  # a faster stop falls short, a slower one passes the end
+        s, v, a, braking = advance(s, v, a, length, 2.0, 3.0, j, DT, braking)
+        assert 0.0 <= s - s0 <= 2.0 * DT + 1e-12  # no jump: at most the speed limit's step
+        if braking and s == length and v == 0.0:
+            break
+    assert s == length and v == 0.0 and a == 0.0

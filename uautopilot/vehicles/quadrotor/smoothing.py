@@ -14,7 +14,12 @@ arc length s along the navigator's line, in its own words:
   if, after the period, the jerk-limited stop would pass the end of the line, find (by
   bisection) the moment within the period from which that stop ends exactly on it, and brake
   from there; from then on the coordinate follows the stop (the ``braking`` flag), which ends
-  at the line's end with zero velocity and acceleration. A rest-to-rest move so built is the
+  at the line's end with zero velocity and acceleration. If the limits change while braking so
+  that the stop would end short of the end, the coordinate moves on to it again; if it would
+  pass it, the coordinate stops on the end (its velocity drops to zero there), and if lower
+  limits leave no stop without reversing, it stops where its velocity reaches zero (its
+  acceleration drops to zero there) and moves on to the end. Only such changes break the
+  limits, for one period. A rest-to-rest move so built is the
   seven-piece profile of the closed form to within a period (tests/vehicles/quadrotor/
   test_smoothing.py).
 
@@ -27,6 +32,7 @@ import math
 
 _TINY = 1e-12
 _BISECTIONS = 40  # the switch moment to 2^-40 of a period
+_SHORT = 1e-9  # m: a stop ending this much short of the end is taken as ending on it
 
 
 def velocity_profile(
@@ -93,6 +99,16 @@ def advance(
     follows its stop on the end. Returns the new (s, v, a, braking); at the end s = length and
     v = a = 0.
     """
+    s1, v1, a1, braking = _advance(s, v, a, length, v_max, a_max, j_max, dt, braking)
+    if v1 < 0.0:  # lower limits leave no stop without reversing: it ends here, moves on next
+        return min(max(s1, s), length), 0.0, 0.0, False
+    return s1, v1, a1, braking
+
+
+def _advance(s, v, a, length, v_max, a_max, j_max, dt, braking):
+    """``advance`` before its velocity is kept from reversing."""
+    if braking and s + stop_distance(v, a, a_max, j_max) < length - _SHORT:
+        braking = False  # the limits changed (set_params, a curve's slope): the stop falls short
     if not braking:
         pieces = velocity_profile(v, a, v_max, a_max, j_max)
         s1, v1, a1 = integrate(s, v, a, pieces, dt)
@@ -114,4 +130,4 @@ def advance(
     if sum(p[0] for p in stop) <= dt or length - s < _TINY:
         return length, 0.0, 0.0, True
     s1, v1, a1 = integrate(s, v, a, stop, dt)
-    return min(s1, length), max(v1, 0.0), a1, True
+    return min(s1, length), v1, a1, True
