@@ -12,7 +12,9 @@ gains) on the thesis plant at 250 Hz control / 1 kHz physics:
   it, at rest, rolled 45 deg. Time until
   |position error| < 2 cm for good (inf if not within 10 s), and the largest error.
 - ``box``: ``missions/box_20m.plan`` through the navigator (``sim.flight.fly_mission``): max
-  tilt, cross-track RMS (the summary's), and the 3-D error against the navigator's setpoint.
+  tilt, cross-track RMS (the summary's), and the 3-D error against the navigator's setpoint
+  (each tree's own: the reference differs between trees); nominal, then with a 30 % heavier
+  plant (inertia +/-30 %), in 8 m/s wind with gusts, with 20 ms motor lag, with sensor noise.
 
 Compare two checkouts by running the same script on each (the machine's load does not matter,
 nothing is timed):
@@ -25,18 +27,20 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:  # run as a script from anywhere
-    sys.path.insert(0, str(ROOT))
+if str(ROOT) not in sys.path:  # run as a script from anywhere; PYTHONPATH picks the tree
+    sys.path.append(str(ROOT))
 
 from sim.flight import FlightConfig, fly_mission  # noqa: E402
 from sim.quadrotor import QuadrotorSim, WindModel  # noqa: E402
 from uautopilot.cli.mission_files import load_mission  # noqa: E402
 from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade  # noqa: E402
+from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR  # noqa: E402
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed  # noqa: E402
 
 DT = 0.004
@@ -44,15 +48,19 @@ SUBSTEPS = 4
 
 
 def circle_reference(t: float, radius: float, speed: float, alt: float) -> PositionSetpointNed:
-    """The circle at time t: position, velocity, acceleration and jerk."""
+    """The circle at time t: position, velocity, acceleration and jerk (the jerk only where
+    the setpoint has the field: a tree from before issue 13 has none)."""
     w = speed / radius
     c, s = math.cos(w * t), math.sin(w * t)
+    jerk = {}
+    if "jerk_ned" in PositionSetpointNed.__dataclass_fields__:
+        jerk["jerk_ned"] = np.array([speed * w * w * s, -speed * w * w * c, 0.0])
     return PositionSetpointNed(
         position_ned=np.array([radius * c, radius * s, -alt]),
         velocity_ned=np.array([-speed * s, speed * c, 0.0]),
         acceleration_ned=np.array([-speed * w * c, -speed * w * s, 0.0]),
         yaw_rad=0.0,
-        jerk_ned=np.array([speed * w * w * s, -speed * w * w * c, 0.0]),
+        **jerk,
     )
 
 
@@ -101,9 +109,9 @@ def fly_recovery(offset_down_m: float, tol_m: float = 0.02, duration_s: float = 
     return {"time": last_out if settled else math.inf, "max": worst}
 
 
-def fly_box() -> dict:
+def fly_box(config: FlightConfig | None = None) -> dict:
     mission = load_mission(ROOT / "missions" / "box_20m.plan")
-    result = fly_mission(mission, FlightConfig())
+    result = fly_mission(mission, FlightConfig() if config is None else config)
     s = result.summary
     flying = result.states[:, 2] < -0.5
     err = np.linalg.norm(result.states[flying, 0:3] - result.setpoints[flying], axis=1)
@@ -128,12 +136,35 @@ def main() -> int:
             f"recovery 45 deg roll, 1 m {label}: {r['time']:.2f} s to |e| < 2 cm  "
             f"max |e| {r['max']:.3f} m"
         )
-    b = fly_box()
-    print(
-        f"box 2 m/s: max tilt {b['tilt']:.1f} deg  cross-track rms {b['xtrack']:.5f} m  "
-        f"3-D rms {b['rms3d']:.4f} m  max {b['max3d']:.4f} m  items {b['done']}"
-    )
+    for label, config in box_cases().items():
+        b = fly_box(config)
+        print(
+            f"box 2 m/s{label}: max tilt {b['tilt']:.1f} deg  cross-track rms "
+            f"{b['xtrack']:.5f} m  3-D rms {b['rms3d']:.4f} m  max {b['max3d']:.4f} m  "
+            f"items {b['done']}"
+        )
     return 0
+
+
+def box_cases() -> dict[str, FlightConfig]:
+    """The box nominal, then with the plant off the controller's model, wind, lag, noise."""
+    t = THESIS_QUADROTOR
+    return {
+        "": FlightConfig(),
+        ", mass +30 % inertia +30 %": FlightConfig(
+            plant_params=t.with_mismatch(mass_scale=1.3, inertia_scale=(1.3,) * 3)
+        ),
+        ", mass +30 % inertia -30 %": FlightConfig(
+            plant_params=t.with_mismatch(mass_scale=1.3, inertia_scale=(0.7,) * 3)
+        ),
+        ", wind 8 m/s + gusts 1.5": FlightConfig(
+            wind=WindModel(mean_ned_mps=(8.0, 0.0, 0.0), gust_std_ned_mps=(1.5, 1.5, 0.5))
+        ),
+        ", motor lag 20 ms": FlightConfig(plant_params=replace(t, motor_time_constant_s=0.02)),
+        ", sensor noise": FlightConfig(
+            sensor_noise_std=(0.01,) * 3 + (0.02,) * 3 + (0.002,) * 3 + (0.01,) * 3
+        ),
+    }
 
 
 if __name__ == "__main__":

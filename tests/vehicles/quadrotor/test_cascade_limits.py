@@ -28,7 +28,7 @@ from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
 
 def test_windy_fast_circle_is_tracked_within_6_5_cm_rms():
     # before: 0.73 m RMS, 2.1 m max, an 8 m/s^2 acceleration limit bound in 56 % of the steps;
-    # now 0.045 m RMS, 0.093 m max
+    # now 0.044 m RMS, 0.091 m max
     result = fly_circle()
     assert result["rms"] < 0.065
     assert result["max"] < 0.15

@@ -77,7 +77,7 @@ class CascadeGains:
     acceleration limits are the reference's (the navigator's MPC_ACC_HOR, MPC_JERK_AUTO), as in
     PX4: a limit on the controller's acceleration would also cut what it needs to cancel drag
     and wind (the 8 m/s^2 limit this controller had bound in 56 % of the steps of a 5 m/s
-    circle in 5 m/s wind, RMS error 0.73 m against 0.066 m without it, 0.045 m with the jerk
+    circle in 5 m/s wind, RMS error 0.73 m against 0.066 m without it, 0.044 m with the jerk
     feed-forward too; ``bench/bench_cascade_limits.py``).
 
     Anti-windup of the position-error integral (it is there for steady offsets: wind, mass,
@@ -85,7 +85,7 @@ class CascadeGains:
     it integrates is clipped to ``integral_error_band_m``; and it does not integrate while an
     axis's velocity error exceeds ``integral_velocity_band_m_s`` (a transient, not an offset).
     45 deg recovery 1 m above / below a hold point to |error| < 2 cm: 2.97 / 3.38 s without
-    the two bands, 1.43 / 1.59 s with them (same limits).
+    the two bands, 1.48 / 1.28 s with them (same limits).
     """
 
     dt: float = 0.004
@@ -100,8 +100,8 @@ class CascadeGains:
     tilt_max_rad: float = math.radians(45.0)  # PX4 MPC_TILTMAX_AIR default
     min_up_accel_m_s2: float = 1.0  # keep some upward thrust while tilting
     integral_limit_m_s: float = 2.0  # per axis, |integral of position error|
-    integral_error_band_m: float = 0.1  # per axis, the error integrated is clipped to this
-    integral_velocity_band_m_s: float = 0.2  # no integration while |velocity error| exceeds it
+    integral_error_band_m: float = 0.2  # per axis, the error integrated is clipped to this
+    integral_velocity_band_m_s: float = 0.3  # no integration while |velocity error| exceeds it
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and self.dt > 0):
