@@ -10,7 +10,11 @@ cascade that keeps to the U-state-space idea (thesis eqs. 4.14, 4.20-4.21) at ev
    v(k+1) = lambda0 + lambda1 f with lambda0 = v + Ts (g e3 - (kd/m) v), lambda1 = Ts / m, so
    f/m = (v_d - v)/Ts + (kd/m) v - g e3 (NED, f is the thrust force; eq. 4.21 row by row).
 3. Collective from f projected on the current thrust axis; desired roll and pitch from the
-   direction of f at the desired yaw (ZYX), with a tilt limit that keeps the vertical part.
+   direction of f at the desired yaw (ZYX), and their feed-forward rates from the reference's
+   jerk (differential flatness). Where f is out of bounds (tilt beyond
+   MPC_TILTMAX_AIR, or more thrust than the rotors give) the vertical row keeps its value and
+   the horizontal rows get the admissible value nearest theirs, in their direction (PX4's
+   vertical-priority thrust limiting; see ``cascade_kernel``).
 4. Inner loop, per axis: dlqr on [Euler angle error, Euler rate] gives the desired Euler rates at
    the next sample; the kinematics (5.16) turn them into desired body rates w_d(k+1).
 5. Invert the rate rows of (5.17) (Euler's equation): w(k+1) = w + Ts I^-1 (tau - w x I w), so
@@ -67,6 +71,21 @@ class CascadeGains:
     The LQR weights are for the discrete designs at ``dt``: Q over [integral (m s), position
     (m), velocity (m/s)] with R on acceleration (m/s^2) for the outer loop, Q over [angle
     (rad), Euler rate (rad/s)] with R on angular acceleration for the inner loop.
+
+    Limits: the only limits on the thrust vector are the tilt (``tilt_max_rad``, PX4's
+    MPC_TILTMAX_AIR, 45 deg) and the rotors' total thrust (from the vehicle's parameters). The
+    acceleration limits are the reference's (the navigator's MPC_ACC_HOR, MPC_JERK_AUTO), as in
+    PX4: a limit on the controller's acceleration would also cut what it needs to cancel drag
+    and wind (the 8 m/s^2 limit this controller had bound in 56 % of the steps of a 5 m/s
+    circle in 5 m/s wind, RMS error 0.73 m against 0.066 m without it, 0.044 m with the jerk
+    feed-forward too; ``bench/bench_cascade_limits.py``).
+
+    Anti-windup of the position-error integral (it is there for steady offsets: wind, mass,
+    thrust mismatch): frozen while the thrust vector or the allocation is limited; the error
+    it integrates is clipped to ``integral_error_band_m``; and it does not integrate while an
+    axis's velocity error exceeds ``integral_velocity_band_m_s`` (a transient, not an offset).
+    45 deg recovery 1 m above / below a hold point to |error| < 2 cm: 2.97 / 3.38 s without
+    the two bands, 1.48 / 1.28 s with them (same limits).
     """
 
     dt: float = 0.004
@@ -78,10 +97,11 @@ class CascadeGains:
     r_att: float = 1.0
     q_yaw: tuple[float, float] = (900.0, 40.0)
     r_yaw: float = 1.0
-    tilt_max_rad: float = math.radians(40.0)
+    tilt_max_rad: float = math.radians(45.0)  # PX4 MPC_TILTMAX_AIR default
     min_up_accel_m_s2: float = 1.0  # keep some upward thrust while tilting
     integral_limit_m_s: float = 2.0  # per axis, |integral of position error|
-    max_accel_xy_m_s2: float = 8.0
+    integral_error_band_m: float = 0.2  # per axis, the error integrated is clipped to this
+    integral_velocity_band_m_s: float = 0.3  # no integration while |velocity error| exceeds it
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and self.dt > 0):
@@ -95,6 +115,10 @@ class CascadeGains:
                 f"CascadeGains.min_up_accel_m_s2 = {self.min_up_accel_m_s2}: must be > 0 "
                 "(the thrust direction, hence the desired attitude, is undefined at zero thrust)"
             )
+        for name in ("integral_limit_m_s", "integral_error_band_m", "integral_velocity_band_m_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise InvalidInputError(f"CascadeGains.{name} = {value}: must be finite and >= 0")
 
 
 def _axis_design(q: tuple[float, ...], r: float, dt: float, integral: bool) -> LinearDesign:
@@ -138,9 +162,10 @@ class CascadeStep:
     inverted translational rows; attitude_desired (N, 3); rate_desired w_d(k+1) (N, 3);
     lambda0_rate, lambda1_rate: the rate rows w(k+1) = lambda0 + lambda1 tau (N, 3) each
     (lambda1 diagonal: Ts / I); wrench: [T, tau] requested (N, 4); allocation: before and
-    after saturation; tilt_limited: the tilt limit cut the horizontal thrust. tilt_bound,
-    accel_bound: which limit the horizontal thrust demand exceeded, the tilt (the demand's
-    direction beyond tilt_max_rad) or max_accel_xy_m_s2 (either or both when tilt_limited).
+    after saturation; tilt_limited: the tilt or thrust limit cut the horizontal thrust.
+    tilt_bound, accel_bound: which limit the horizontal thrust demand exceeded, the tilt (the
+    demand's direction beyond tilt_max_rad) or the horizontal acceleration the rotors' total
+    thrust leaves beside the vertical row (either or both when tilt_limited).
     """
 
     v_desired: np.ndarray
@@ -163,7 +188,8 @@ class CascadeConstants:
     row_xy, row_z: the velocity row of the outer-loop A_d, [integral, position, velocity] ->
     velocity error at the next sample (x and y share row_xy). row_att, row_yaw: the Euler-rate
     row of the inner-loop A_d, [angle, Euler rate] -> Euler rate at the next sample (roll and
-    pitch share row_att). lambda1_rate: Ts / I per body axis.
+    pitch share row_att). lambda1_rate: Ts / I per body axis. max_thrust_accel: the rotors'
+    total thrust at u_max over the mass (m/s^2).
     """
 
     ts: float
@@ -178,18 +204,20 @@ class CascadeConstants:
     lambda1_rate: tuple[float, float, float]
     tan_tilt_max: float
     min_up_accel: float
-    max_accel_xy: float
+    max_thrust_accel: float
     integral_limit: float
+    integral_band: float
+    integral_velocity_band: float
     allocation: AllocationConstants
 
 
 def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps):
     """One control period of the cascade for one vehicle (floats) or N (rows), steps 1-6.
 
-    s: the 12 state components; ref: 9 components [position (3), feed-forward velocity (3),
-    feed-forward acceleration (3)] of the setpoint; integral: the 3 components of the integral
-    of the position error; yaw_d: the desired yaw. With ``FLOAT_OPS`` every component is a
-    float, with ``ARRAY_OPS`` a row of N vehicles.
+    s: the 12 state components; ref: 12 components [position (3), feed-forward velocity (3),
+    feed-forward acceleration (3), feed-forward jerk (3)] of the setpoint; integral: the 3
+    components of the integral of the position error; yaw_d: the desired yaw. With
+    ``FLOAT_OPS`` every component is a float, with ``ARRAY_OPS`` a row of N vehicles.
 
     Returns (v_d, a_thr, att_d, w_d, lambda0_w, wrench, allocation, tilt_limited,
     new_integral, (tilt_bound, accel_bound)), each a tuple of components (3, or 4 for the
@@ -199,7 +227,20 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     the inputs are finite and the wrench too (``allocate_kernel`` expects a finite one).
     """
     x, y, z, vx, vy, vz, phi, theta, psi, p, q, r = s
-    px_ref, py_ref, pz_ref, vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref = ref
+    (
+        px_ref,
+        py_ref,
+        pz_ref,
+        vx_ref,
+        vy_ref,
+        vz_ref,
+        ax_ref,
+        ay_ref,
+        az_ref,
+        jx_ref,
+        jy_ref,
+        jz_ref,
+    ) = ref
     ix, iy, iz = integral
     ts = k.ts
     mn, mx = ops.minimum, ops.maximum
@@ -217,11 +258,19 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     atx = (vdx - (vx + ts * (-kdm * vx))) / ts
     aty = (vdy - (vy + ts * (-kdm * vy))) / ts
     atz = (vdz - (vz + ts * (-kdm * vz) + ts * k.gravity)) / ts
-    # 3. tilt limit (keep the vertical part) and collective
-    up = mx(-atz, k.min_up_accel)
+    # 3. the thrust vector within its bounds, then the collective. The thesis's root choice
+    #    within bounds (docs/thesis.md §2.1, eqs. 2.7-2.9: with no solution in bounds, the input
+    #    in bounds with the least |p(u)|, i.e. nearest the desired next state), taken row block
+    #    by row block in priority order (PX4's vertical-priority thrust limiting): the vertical
+    #    row first (kept, within [min_up_accel, max_thrust_accel]), then the horizontal rows
+    #    within the disk the tilt limit and the remaining thrust leave, where the point nearest
+    #    the demand is the demand scaled down in its own direction.
+    amax = k.max_thrust_accel
+    up = mn(mx(-atz, k.min_up_accel), amax)
     h_norm = ops.hypot(atx, aty)
     h_tilt = up * k.tan_tilt_max
-    h_max = mn(h_tilt, k.max_accel_xy)
+    h_thrust = ops.sqrt(mx(amax * amax - up * up, 0.0))
+    h_max = mn(h_tilt, h_thrust)
     tilt_limited = h_norm > h_max
     scale = ops.where(tilt_limited, h_max / mx(h_norm, 1e-12), 1.0)
     atx, aty, atz = atx * scale, aty * scale, -up
@@ -234,16 +283,36 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     norm = ops.sqrt(atx * atx + aty * aty + atz * atz)  # >= min_up_accel > 0
     zdx, zdy, zdz = -atx / norm, -aty / norm, -atz / norm
     cy, sy = ops.cos(yaw_d), ops.sin(yaw_d)
-    phi_d = ops.asin(ops.clip(-(-sy * zdx + cy * zdy), -1.0, 1.0))
-    theta_d = ops.atan2(cy * zdx + sy * zdy, zdz)
+    m1, m2 = -sy * zdx + cy * zdy, cy * zdx + sy * zdy
+    phi_d = ops.asin(ops.clip(-m1, -1.0, 1.0))
+    theta_d = ops.atan2(m2, zdz)
+    # feed-forward Euler rates of the desired attitude from the reference's jerk (differential
+    # flatness, Mellinger and Kumar, ICRA 2011, section III, their h_omega: the thrust axis
+    # turns at dz/dt = -(da - (n . da) n) / |a|, n = a / |a|, with da/dt the rate of the thrust
+    # acceleration, here j_ref + (kd/m) a_ref from the inverted rows; the yaw rate's share is
+    # left out). Zero while the thrust vector is limited (its direction is the limit's).
+    dax, day, daz = jx_ref + kdm * ax_ref, jy_ref + kdm * ay_ref, jz_ref + kdm * az_ref
+    along = -(zdx * dax + zdy * day + zdz * daz)  # n . da, n = -z_d
+    inv = ops.where(tilt_limited, 0.0, 1.0 / norm)
+    dzx, dzy, dzz = (
+        -(dax + along * zdx) * inv,
+        -(day + along * zdy) * inv,
+        -(daz + along * zdz) * inv,
+    )
+    dm1, dm2 = -sy * dzx + cy * dzy, cy * dzx + sy * dzy
+    phi_d_rate = -dm1 / ops.sqrt(mx(1.0 - m1 * m1, 1e-9))
+    theta_d_rate = (zdz * dm2 - m2 * dzz) / mx(m2 * m2 + zdz * zdz, 1e-9)
 
-    # 4. inner loop: desired next Euler rates, then body rates through (5.16)
+    # 4. inner loop: desired next Euler rates (the feed-forward rate plus the design's row on
+    #    [angle error, Euler rate error]), then body rates through (5.16)
     tth = sth / cth
     qs_rc = q * sphi + r * cphi
     ra, rr = k.row_att
     ya, yr = k.row_yaw
-    eta_x = ra * wrap_angle(phi - phi_d) + rr * (p + qs_rc * tth)
-    eta_y = ra * wrap_angle(theta - theta_d) + rr * (q * cphi - r * sphi)
+    eta_x = phi_d_rate + ra * wrap_angle(phi - phi_d) + rr * (p + qs_rc * tth - phi_d_rate)
+    eta_y = (
+        theta_d_rate + ra * wrap_angle(theta - theta_d) + rr * (q * cphi - r * sphi - theta_d_rate)
+    )
     eta_z = ya * wrap_angle(psi - yaw_d) + yr * (qs_rc / cth)
     # w = W^-1 eta_dot, with W of (5.16): its rows inverted explicitly
     p_d = eta_x - sth * eta_z
@@ -263,13 +332,27 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     # 6. allocation with torque priority
     alloc = allocate_kernel(thrust, tau_x, tau_y, tau_z, k.allocation, ops)
 
-    # integral of the position error, frozen while the outer loop is saturated
+    # integral of the position error with anti-windup (CascadeGains): frozen while the thrust
+    # vector or the allocation is limited, and on an axis in a transient; the error clipped
     frozen = tilt_limited | alloc[2]
-    lim = k.integral_limit
+    lim, band, vband = k.integral_limit, k.integral_band, k.integral_velocity_band
+    clip = ops.clip
     new_integral = (
-        ops.where(frozen, ix, ops.clip(ix + ts * ex, -lim, lim)),
-        ops.where(frozen, iy, ops.clip(iy + ts * ey, -lim, lim)),
-        ops.where(frozen, iz, ops.clip(iz + ts * ez, -lim, lim)),
+        ops.where(
+            frozen | (abs(vx - vx_ref) > vband),
+            ix,
+            clip(ix + ts * clip(ex, -band, band), -lim, lim),
+        ),
+        ops.where(
+            frozen | (abs(vy - vy_ref) > vband),
+            iy,
+            clip(iy + ts * clip(ey, -band, band), -lim, lim),
+        ),
+        ops.where(
+            frozen | (abs(vz - vz_ref) > vband),
+            iz,
+            clip(iz + ts * clip(ez, -band, band), -lim, lim),
+        ),
     )
     return (
         (vdx, vdy, vdz),
@@ -281,7 +364,7 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
         alloc,
         tilt_limited,
         new_integral,
-        (h_norm > h_tilt, h_norm > k.max_accel_xy),
+        (h_norm > h_tilt, h_norm > h_thrust),
     )
 
 
@@ -340,8 +423,10 @@ class QuadrotorCascade:
             lambda1_rate=tuple(g.dt / i for i in inertia),
             tan_tilt_max=math.tan(g.tilt_max_rad),
             min_up_accel=float(g.min_up_accel_m_s2),
-            max_accel_xy=float(g.max_accel_xy_m_s2),
+            max_thrust_accel=4.0 * params.thrust_per_u * params.u_max_v2 / params.mass_kg,
             integral_limit=float(g.integral_limit_m_s),
+            integral_band=float(g.integral_error_band_m),
+            integral_velocity_band=float(g.integral_velocity_band_m_s),
             allocation=self.allocator.constants,
         )
         self._lambda1_rows = np.tile(self.constants.lambda1_rate, (self.n_vehicles, 1))
@@ -374,7 +459,8 @@ class QuadrotorCascade:
     @property
     def last_limits(self) -> tuple[bool, bool] | None:
         """(tilt, horizontal acceleration): did the latest step's horizontal thrust demand
-        exceed the tilt limit, max_accel_xy (any vehicle of a batch)? None before the first
+        exceed the tilt limit, the horizontal acceleration the rotors' total thrust leaves
+        (any vehicle of a batch)? None before the first
         step. Read each period by the flight record (``QuadrotorStack.limit_flags``)."""
         if self._result is None:
             return None
@@ -406,11 +492,12 @@ class QuadrotorCascade:
         else:
             s = finite_array(state, "state", (N_STATE,)).tolist()
         self._check_dt(dt)
-        vel, acc = setpoint.velocity_ned, setpoint.acceleration_ned
+        vel, acc, jerk = setpoint.velocity_ned, setpoint.acceleration_ned, setpoint.jerk_ned
         ref = (
             setpoint.position_ned.tolist()
             + (_ZERO3 if vel is None else vel.tolist())
             + (_ZERO3 if acc is None else acc.tolist())
+            + (_ZERO3 if jerk is None else jerk.tolist())
         )
         # one finiteness sweep over every float (the setpoint checked itself when built, but
         # its arrays can be written to since)
@@ -439,23 +526,30 @@ class QuadrotorCascade:
     def _refuse_non_finite(state, setpoint: PositionSetpointNed) -> None:
         """Raise the error that names the non-finite input (the sum may also just overflow)."""
         finite_array(state, "state", (N_STATE,))
-        for name in ("position_ned", "velocity_ned", "acceleration_ned"):
+        for name in ("position_ned", "velocity_ned", "acceleration_ned", "jerk_ned"):
             value = getattr(setpoint, name)
             if value is not None:
                 finite_array(value, f"setpoint {name}", (3,))
 
     # --- N vehicles -------------------------------------------------------------------------
 
-    def step_batch(self, states, position_ned, velocity_ned, acceleration_ned, yaw_rad, dt):
-        """states (N, 12); references (N, 3); yaw_rad (N,) or None (hold); returns u (N, 4)."""
+    def step_batch(
+        self, states, position_ned, velocity_ned, acceleration_ned, yaw_rad, dt, jerk_ned=None
+    ):
+        """states (N, 12); references (N, 3) (jerk_ned None: zero); yaw_rad (N,) or None
+        (hold); returns u (N, 4)."""
         self._check_dt(dt)
         n = self.n_vehicles
         x = finite_array(states, "state", (n, N_STATE))
         p_ref = finite_array(position_ned, "setpoint position_ned", (n, 3))
         v_ref = finite_array(velocity_ned, "setpoint velocity_ned", (n, 3))
         a_ref = finite_array(acceleration_ned, "setpoint acceleration_ned", (n, 3))
+        if jerk_ned is None:
+            j_ref = np.zeros((n, 3))
+        else:
+            j_ref = finite_array(jerk_ned, "setpoint jerk_ned", (n, 3))
         s = np.ascontiguousarray(x.T)  # (12, N): one contiguous row per component
-        ref = np.concatenate([p_ref.T, v_ref.T, a_ref.T])  # (9, N)
+        ref = np.concatenate([p_ref.T, v_ref.T, a_ref.T, j_ref.T])  # (12, N)
         if yaw_rad is None:
             if self._yaw_hold is None:
                 self._yaw_hold = s[PSI].copy()

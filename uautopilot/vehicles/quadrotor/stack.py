@@ -60,6 +60,7 @@ def to_navigator_params(values: Mapping[str, float], base: NavigatorParams) -> N
         max_climb_speed_m_s=values["MPC_Z_VEL_MAX_UP"],
         max_descent_speed_m_s=values["MPC_Z_VEL_MAX_DN"],
         accel_xy_m_s2=values["MPC_ACC_HOR"],
+        jerk_m_s3=values["MPC_JERK_AUTO"],
         land_speed_m_s=values["MPC_LAND_SPEED"],
         land_alt1_m=values["MPC_LAND_ALT1"],
         land_alt2_m=values["MPC_LAND_ALT2"],
@@ -83,7 +84,8 @@ def to_cascade_gains(values: Mapping[str, float], base: CascadeGains) -> Cascade
         tilt_max_rad=math.radians(values["MPC_TILTMAX_AIR"]),
         min_up_accel_m_s2=values["UAP_MIN_UP_ACC"],
         integral_limit_m_s=values["UAP_INT_LIM"],
-        max_accel_xy_m_s2=values["UAP_ACC_XY_MAX"],
+        integral_error_band_m=values["UAP_INT_BAND"],
+        integral_velocity_band_m_s=values["UAP_INT_VBAND"],
     )
 
 
