@@ -88,6 +88,7 @@ from uautopilot.vehicles.quadrotor.cascade import CascadeGains
 from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
+from uautopilot.vehicles.quadrotor.smoothing import stop_distance
 from uautopilot.vehicles.registry import DEFAULT, vehicle
 
 #: a simulator silent this long is named to the ground stations (STATUSTEXT, MAV_STATE_CRITICAL)
@@ -431,10 +432,16 @@ class AutopilotRuntime:
             max_hor_dist_m=float(values["GF_MAX_HOR_DIST"]) if limits else 0.0,
             max_ver_dist_m=float(values["GF_MAX_VER_DIST"]) if limits else 0.0,
         )
+        accel = float(values["MPC_ACC_HOR"])
+        jerk = values["MPC_JERK_AUTO"] if "MPC_JERK_AUTO" in values.names else None
         self.geofence = GeofenceMonitor(
             fence,
             predict=bool(int(values["GF_PREDICT"])),
-            brake_accel_m_s2=float(values["MPC_ACC_HOR"]),
+            brake_accel_m_s2=accel,
+            # the navigator brakes jerk-limited (MPC_JERK_AUTO): longer than v^2 / 2a
+            stop_distance_m=None
+            if jerk is None
+            else (lambda v, a=accel, j=float(jerk): stop_distance(v, 0.0, a, j)),
         )
         self.offboard.fence = fence if fence.active else None
 

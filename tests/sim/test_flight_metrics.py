@@ -52,7 +52,8 @@ def test_a_tilt_limited_flight_shows_the_tilt_share_and_the_lag(nominal, tilt_li
     # 8 m/s reached at 3 m/s^2 needs ~17 deg of tilt: a 10 deg limit binds, 40 deg does not
     assert nominal.tilt_limit_share == 0.0
     assert tilt_limited.tilt_limit_share > 0.3
-    assert tilt_limited.max_tilt_deg < 10.5 < nominal.max_tilt_deg
+    # the limit bounds the thrust demand's tilt; the attitude follows it within ~1 deg
+    assert tilt_limited.max_tilt_deg < 11.0 < nominal.max_tilt_deg
     # it falls behind its reference: the lag says so, and the settle time at the waypoint
     assert abs(nominal.along_track_lag_mean_m) < 0.01 and nominal.along_track_lag_max_m < 0.1
     assert tilt_limited.along_track_lag_mean_m > 0.3
@@ -65,7 +66,8 @@ def test_the_3d_error_is_at_least_the_cross_track_error_which_misses_the_lag(
     nominal, tilt_limited, box_20m_flight
 ):
     for s in (nominal, tilt_limited, box_20m_flight.summary):
-        assert s.tracking_rms_m >= s.cross_track_rms_m
+        # step by step on a leg the 3-D error is at least the distance to the leg's line (the
+        # setpoint is on it); the RMS are not comparable: cross-track counts cruising steps only
         assert s.tracking_max_m >= s.cross_track_max_m
         assert s.tracking_rms_m <= s.tracking_p95_m * 2 and s.tracking_p95_m <= s.tracking_max_m
     # on the line, but more than a metre behind: cross-track calls it the better flight

@@ -27,7 +27,7 @@ altitude either).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -329,13 +329,21 @@ class GeofenceMonitor:
     """
 
     def __init__(
-        self, fence: LocalFence, *, predict: bool = False, brake_accel_m_s2: float = 3.0
+        self,
+        fence: LocalFence,
+        *,
+        predict: bool = False,
+        brake_accel_m_s2: float = 3.0,
+        stop_distance_m: Callable[[float], float] | None = None,
     ) -> None:
         if not (math.isfinite(brake_accel_m_s2) and brake_accel_m_s2 > 0):
             raise MissionError(f"brake_accel_m_s2 = {brake_accel_m_s2}: give > 0 m/s^2")
         self.fence = fence
         self.predict = bool(predict)
         self.brake_accel_m_s2 = float(brake_accel_m_s2)
+        #: the distance a vehicle at this speed needs to stop (the vehicle's own braking, e.g.
+        #: its jerk-limited reference's); None: v^2 / (2 brake_accel_m_s2)
+        self.stop_distance_m = stop_distance_m
         self.breached = False
 
     def step(
@@ -349,7 +357,11 @@ class GeofenceMonitor:
         predicted = False
         if reason is None and self.predict:
             vn, ve, vd = (float(v) for v in velocity[:3])
-            k = math.sqrt(vn * vn + ve * ve + vd * vd) / (2.0 * self.brake_accel_m_s2)
+            speed = math.sqrt(vn * vn + ve * ve + vd * vd)
+            if self.stop_distance_m is None:
+                k = speed / (2.0 * self.brake_accel_m_s2)
+            else:  # k: the stop distance over the speed, along the velocity
+                k = self.stop_distance_m(speed) / speed if speed > 0.0 else 0.0
             reason = self.fence.violation(n + vn * k, e + ve * k, d + vd * k)
             predicted = reason is not None
         was, self.breached = self.breached, reason is not None

@@ -141,7 +141,8 @@ def test_fly_rrd_draws_each_photo_where_the_summary_says(tmp_path):
     )
 
     rel, nan = MavFrame.GLOBAL_RELATIVE_ALT, math.nan
-    lat, lon, _ = ned_to_geodetic(8.0, 0.0, 0.0, DEFAULT_HOME)
+    # 8.5 m: a photo every 2 m gives 4 (at 8 m only an overshooting controller reached)
+    lat, lon, _ = ned_to_geodetic(8.5, 0.0, 0.0, DEFAULT_HOME)
     mission = Mission(
         DEFAULT_HOME,
         (
@@ -163,7 +164,7 @@ def test_fly_rrd_draws_each_photo_where_the_summary_says(tmp_path):
     )
     assert out.returncode == 0, out.stderr
     photos = json.loads(out.stdout)["photos"]
-    assert len(photos) >= 4  # every 2 m of the 8 m leg
+    assert len(photos) >= 4  # every 2 m of the 8.5 m leg
     data = d.read_recording(rrd)
     rows = data[d.PHOTOS].rows("Points3D:positions")
     times = [t for t, _ in rows]
