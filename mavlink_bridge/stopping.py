@@ -22,6 +22,8 @@ from __future__ import annotations
 import atexit
 import signal
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
 
@@ -86,3 +88,14 @@ def _ignore_at_exit() -> None:
     for sig in STOP_SIGNALS:
         if signal.getsignal(sig) in _OURS:
             signal.signal(sig, signal.SIG_IGN)
+
+
+@contextmanager
+def stop_handling() -> Iterator[None]:
+    """The whole rule around a process's ``main``: ``stop_on_first_signal`` on the way in,
+    ``ignore_from_now`` on the way out (however it ends)."""
+    stop_on_first_signal()
+    try:
+        yield
+    finally:
+        ignore_from_now()  # before the interpreter's teardown resets the handlers to SIG_DFL

@@ -48,7 +48,7 @@ from mavlink_bridge.hil.f16 import decode_f16_actuators, encode_f16_state_messag
 from mavlink_bridge.hil.messages import GPS_RATE_HZ, encode_state_messages, is_armed, is_lockstep
 from mavlink_bridge.hil.quadrotor import decode_actuators
 from mavlink_bridge.link import Link, LinkClosed, LinkError
-from mavlink_bridge.stopping import Stopped, ignore_from_now, stop_on_first_signal
+from mavlink_bridge.stopping import Stopped, ignore_from_now, stop_handling
 from sim.quadrotor import QuadrotorSim
 from uautopilot.errors import InvalidInputError
 from uautopilot.mission.model import DEFAULT_HOME, HomePosition, parse_home
@@ -695,11 +695,8 @@ def main(argv: list[str] | None = None) -> int:
     answering or closed the link (the message names it), 2 on bad options, 130 on Ctrl-C.
     """
     args = build_parser().parse_args(argv)
-    stop_on_first_signal()
-    try:
+    with stop_handling():
         return _main(args)
-    finally:
-        ignore_from_now()  # before the interpreter's teardown resets the handlers to SIG_DFL
 
 
 def _main(args: argparse.Namespace) -> int:

@@ -26,11 +26,8 @@ def _wpl(n: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("command", ["fly", "sitl"])
-def test_a_5000_item_mission_is_refused_by_fly_and_sitl_alike(command, tmp_path):
-    path = tmp_path / "big.waypoints"
-    path.write_text(_wpl(5000))
+def _refused(command: str, path) -> subprocess.CompletedProcess:
+    """``uautopilot COMMAND PATH``, which must fail."""
     out = subprocess.run(
         [sys.executable, "-m", "uautopilot", command, str(path)],
         capture_output=True,
@@ -38,6 +35,15 @@ def test_a_5000_item_mission_is_refused_by_fly_and_sitl_alike(command, tmp_path)
         timeout=120,
     )
     assert out.returncode != 0, out.stdout
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["fly", "sitl"])
+def test_a_5000_item_mission_is_refused_by_fly_and_sitl_alike(command, tmp_path):
+    path = tmp_path / "big.waypoints"
+    path.write_text(_wpl(5000))
+    out = _refused(command, path)
     said = out.stderr + out.stdout
     assert f"at most {MAX_MISSION_ITEMS}" in said, said[-2000:]
 
@@ -58,13 +64,7 @@ def test_a_waypoint_outside_the_plans_geofence_is_refused_by_fly_and_sitl_alike(
     }  # fmt: skip
     path = tmp_path / "fenced.plan"
     path.write_text(json.dumps(doc))
-    out = subprocess.run(
-        [sys.executable, "-m", "uautopilot", command, str(path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert out.returncode != 0, out.stdout
+    out = _refused(command, path)
     said = " ".join((out.stderr + out.stdout).split())
     assert "item 3 (MAV_CMD_NAV_WAYPOINT (16)) is outside the geofence: inside exclusion " \
         "circle 2 (0.5 m)" in said, said[-2000:]  # fmt: skip

@@ -22,21 +22,23 @@ def vector3(axes: str, example: str):
     return vector3
 
 
-def positive(text: str) -> float:
+def _float(text: str) -> float:
+    """The number ``text`` says, NaN if it says none (refused by every check below)."""
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
-        value = math.nan
+        return math.nan
+
+
+def positive(text: str) -> float:
+    value = _float(text)
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"{text!r}: give a number > 0")
     return value
 
 
 def non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
+    value = _float(text)
     if not (math.isfinite(value) and value >= 0):
         raise argparse.ArgumentTypeError(f"{text!r}: give a number >= 0 (m/s)")
     return value

@@ -17,7 +17,7 @@ from mavlink_bridge.link import LinkError
 from mavlink_bridge.runtime import AutopilotRuntime, RuntimeConfig
 from mavlink_bridge.signing import DEFAULT_ALLOW_UNSIGNED, SignMode
 from mavlink_bridge.sim_link import SimulatorLinkError
-from mavlink_bridge.stopping import Stopped, ignore_from_now, stop_on_first_signal
+from mavlink_bridge.stopping import Stopped, stop_handling
 from uautopilot.cli.paths import check_output
 from uautopilot.errors import UAutopilotError
 from uautopilot.mission.model import DEFAULT_HOME, parse_home
@@ -201,11 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     """``uautopilot run``: 0 at --duration or SIGTERM, 1 when the simulator stops or closes,
     2 bad input, 130 on Ctrl-C."""
     args = build_parser().parse_args(argv)
-    stop_on_first_signal()
-    try:
+    with stop_handling():
         return _main(args)
-    finally:
-        ignore_from_now()  # before the interpreter's teardown resets the handlers to SIG_DFL
 
 
 def _main(args: argparse.Namespace) -> int:
