@@ -35,13 +35,13 @@ import numpy as np
 
 from mavlink_bridge.hil.messages import measure
 from mavlink_bridge.hil.quadrotor import U_MAX_V2, U_MIN_V2
+from sim import compiled as _compiled
 from sim.flight import FlightConfig, FlightResult, _nominal_duration
 from sim.quadrotor import _ZEROED, QuadrotorSim, _rk4
 from uautopilot.errors import InvalidInputError, UAutopilotError
 from uautopilot.mission.metrics import summarise
 from uautopilot.mission.model import Mission
 from uautopilot.vehicles.events import ItemReached, MissionComplete
-from uautopilot.vehicles.quadrotor import compiled as _compiled
 from uautopilot.vehicles.quadrotor.cascade import (
     QuadrotorCascade,
     _non_finite_wrench,
@@ -130,7 +130,7 @@ class BatchPlant:
         self._first = True
         self._lag_h = math.nan
         if compiled:
-            _compiled_plant()  # compile now: start-up, not flight time
+            self._rows = _compiled.kernels().plant_rows
 
     def _lag_factors(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         """(N,) e^(-h/2 tau), e^(-h/tau) (0 without lag), by math.exp as QuadrotorSim."""
@@ -170,7 +170,7 @@ class BatchPlant:
             motor = np.ascontiguousarray(self.motor[rows])
             landed = self.landed[rows].copy()
             touchdown = self.touchdown[rows].copy()
-            _compiled_plant()(
+            self._rows(
                 np.ascontiguousarray(x), np.ascontiguousarray(u), np.ascontiguousarray(bias.T),
                 np.ascontiguousarray(self.c[rows]), lag, e_half, e_full, motor,
                 self.substeps, h, self.ground, landed, touchdown, out,
@@ -213,66 +213,6 @@ class BatchPlant:
         return np.stack(s, axis=1), m.T, contact, touchdown
 
 
-def _compiled_plant():
-    """The plant's rows loop, compiled once per process (``_rk4`` from its own source)."""
-    ns = _compiled.kernels()
-    if "plant_rows" in ns:
-        return ns["plant_rows"]
-    import numba
-
-    rk4 = _compiled.compile_kernel(_rk4, **{"return [": "return (", "\n    ]\n": "\n    )\n"})
-    rec = _compiled._record_type(ModelConstants)
-    zeroed = _ZEROED
-    input_accels = ns["input_accels"]
-
-    @numba.njit
-    def plant_rows(x, u, bias, c, lag, e_half, e_full, motor, substeps, h, ground, landed,
-                   touchdown, out):  # fmt: skip
-        for i in range(x.shape[0]):
-            k = rec(c[i, 0], c[i, 1], c[i, 2], c[i, 3], c[i, 4], c[i, 5], c[i, 6], c[i, 7],
-                    c[i, 8], 0.0)  # fmt: skip
-            b = (bias[i, 0], bias[i, 1], bias[i, 2])
-            r = x[i]
-            s = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11])
-            u0, u1, u2, u3 = u[i, 0], u[i, 1], u[i, 2], u[i, 3]
-            m0, m1, m2, m3 = motor[i, 0], motor[i, 1], motor[i, 2], motor[i, 3]
-            a = input_accels((u0, u1, u2, u3), k)
-            contact = landed[i]
-            for _ in range(substeps):
-                if lag[i]:
-                    eh, ef = e_half[i], e_full[i]
-                    mid = (u0 + (m0 - u0) * eh, u1 + (m1 - u1) * eh, u2 + (m2 - u2) * eh,
-                           u3 + (m3 - u3) * eh)  # fmt: skip
-                    end = (u0 + (m0 - u0) * ef, u1 + (m1 - u1) * ef, u2 + (m2 - u2) * ef,
-                           u3 + (m3 - u3) * ef)  # fmt: skip
-                    s = rk4(s, input_accels((m0, m1, m2, m3), k), input_accels(mid, k),
-                            input_accels(end, k), b, k, 0, h)  # fmt: skip
-                    m0, m1, m2, m3 = end
-                else:
-                    s = rk4(s, a, a, a, b, k, 0, h)
-                for j in range(12):
-                    out[i, j] = s[j]
-                if out[i, 2] >= ground:
-                    if not contact:
-                        touchdown[i] = out[i, 5]
-                    out[i, 2] = ground
-                    for j in zeroed:
-                        out[i, j] = 0.0
-                    contact = True
-                    r = out[i]
-                    s = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10],
-                         r[11])  # fmt: skip
-                else:
-                    contact = False
-            if not lag[i]:
-                m0, m1, m2, m3 = u0, u1, u2, u3
-            motor[i, 0], motor[i, 1], motor[i, 2], motor[i, 3] = m0, m1, m2, m3
-            landed[i] = contact
-
-    ns["plant_rows"] = plant_rows
-    return plant_rows
-
-
 class BatchCascade:
     """The cascade of N vehicles with per-vehicle memory (integral, held yaw), as each
     vehicle's ``QuadrotorCascade`` of the single flight; the kernel compiled or on rows."""
@@ -283,7 +223,7 @@ class BatchCascade:
         self.integral = np.zeros((n, 3))
         self.yaw_hold = np.full(n, math.nan)  # NaN: not held yet (reset)
         if compiled:
-            self._rows = _compiled.kernels()["cascade_rows"]
+            self._rows = _compiled.kernels().cascade_rows
             self._record = _compiled.as_record(self.constants)
 
     def reset(self, i: int) -> None:
@@ -548,3 +488,18 @@ def fly_batch(
             item_index=cols["item_index"], limits=cols["limits"], events=(),
         )  # fmt: skip
     return results
+
+
+def warm_up() -> None:
+    """Compile the batch's kernels (numba compiles on the first call, once per process, a few
+    seconds) with one step of two hovering vehicles: start-up time, not flight time."""
+    from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
+
+    params = THESIS_QUADROTOR
+    plant = BatchPlant([params, params], [None, None], substeps=1, ground_z_m=0.0, compiled=True)
+    rows = np.arange(2)
+    x = np.zeros((2, 12))
+    x[:, 2] = -1.0
+    cascade = BatchCascade(QuadrotorCascade(params), 2, compiled=True)
+    u, _, _ = cascade.step(rows, x, np.zeros((2, 12)), np.zeros(2))
+    plant.step(rows, x, u, 0.004)

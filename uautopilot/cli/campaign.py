@@ -126,11 +126,20 @@ def fly_run(mission, spec: CampaignSpec, run: int, options: FlyOptions = FlyOpti
 
     d = draw_run(spec, run)
     t0 = time.perf_counter()
-    row = {"seed": spec.seed, **d.as_dict()}
     try:
-        summary = fly_mission(mission, flight_config(d, options)).summary.as_dict()
+        summary = fly_mission(mission, flight_config(d, options)).summary
     except UAutopilotError as exc:  # e.g. the cascade refusing a non-finite wrench
-        summary = {"completed": False, "reason": f"error: {exc}"}
+        summary = exc
+    return _row(spec, d, summary, time.perf_counter() - t0)
+
+
+def _row(spec: CampaignSpec, d: RunDispersion, summary, wall_s: float) -> dict:
+    """A run's result row from its FlightSummary, or the UAutopilotError its flight raised."""
+    row = {"seed": spec.seed, **d.as_dict()}
+    if isinstance(summary, UAutopilotError):
+        summary = {"completed": False, "reason": f"error: {summary}"}
+    else:
+        summary = summary.as_dict()
     for name in SUMMARY_COLUMNS:
         value = summary.get(name)
         row[name] = math.nan if value is None and name not in ("completed", "reason") else value
@@ -138,19 +147,53 @@ def fly_run(mission, spec: CampaignSpec, run: int, options: FlyOptions = FlyOpti
     row["reason"] = str(row["reason"])
     for name in INT_COLUMNS:
         row[name] = -1 if row[name] is None or row[name] != row[name] else int(row[name])
-    row["wall_s"] = time.perf_counter() - t0
+    row["wall_s"] = wall_s
     return row
 
 
-def _warm_up() -> None:
+def _warm_up(batched: bool = False) -> str | None:
+    """Import the flight (and compile the batch's kernels) on a worker; returns the worker's
+    ``batch_fallback()`` when ``batched``."""
     import sim.flight  # noqa: F401
 
     flight_config(draw_run(CampaignSpec(), 0))
+    if not batched:
+        return None
+    reason = batch_fallback()
+    if reason is None:  # numba compiles the kernels once per worker: start-up, not runs/s
+        from sim.batch import warm_up
+
+        warm_up()
+    return reason
 
 
-def fly_chunk(mission, spec: CampaignSpec, runs: list[int], options: FlyOptions) -> list[dict]:
-    """The Dask task: fly several runs in a row."""
-    return [fly_run(mission, spec, k, options) for k in runs]
+def batch_fallback() -> str | None:
+    """Why the chunks cannot be flown as one batch (None: they can). The batch runs every
+    vehicle's own navigator, so every mission item ``fly`` flies is supported; its speed is
+    the compiled plant and cascade, so without numba the runs are flown one by one (the
+    numpy rows are the reference, slower than the single flight for a chunk of a few)."""
+    from sim.compiled import AVAILABLE
+
+    return None if AVAILABLE else "numba is not installed (pip install numba)"
+
+
+def fly_chunk(
+    mission, spec: CampaignSpec, runs: list[int], options: FlyOptions, batched: bool = False
+) -> list[dict]:
+    """The Dask task: fly several runs, as one batch (``sim.batch.fly_batch``: the same
+    flights as ``fly``, bit for bit; each row's wall_s is the batch's share) or in a row."""
+    if not batched:
+        return [fly_run(mission, spec, k, options) for k in runs]
+    from sim.batch import fly_batch
+
+    t0 = time.perf_counter()
+    draws = [draw_run(spec, k) for k in runs]
+    flown = fly_batch(mission, [flight_config(d, options) for d in draws], compiled=True)
+    wall = (time.perf_counter() - t0) / len(runs)
+    return [
+        _row(spec, d, r if isinstance(r, UAutopilotError) else r.summary, wall)
+        for d, r in zip(draws, flown, strict=True)
+    ]
 
 
 def converges(mission, corner: tuple[float, float, float], options: FlyOptions) -> bool:
@@ -270,6 +313,9 @@ class CampaignOutcome:
     workers: int
     interrupted: bool
     then: object = None  # what ``then(client, mission_future)`` returned
+    chunk: int = 1  # runs per task
+    batched: bool = False  # each task flew its chunk as one batch (sim.batch)
+    fallback: str | None = None  # why not, when batching was asked for
 
 
 def _chunks(runs: int, size: int):
@@ -290,8 +336,12 @@ def run_campaign(
     chunk: int | None = None,
     progress=None,
     then=None,
+    batched: bool = True,
 ) -> CampaignOutcome:
     """Fly ``runs`` runs on a cluster, streaming each finished chunk to ``out_path`` (Parquet).
+
+    batched: each task flies its chunk as one batch (``sim.batch``) unless a worker cannot
+    (``batch_fallback``: the outcome says why); False: each run on its own, as ``fly``.
 
     ``progress(n)`` is called with the number of runs each finished chunk adds; ``then(client,
     mission_future)`` (if given, and not interrupted) runs on the same cluster once the file is
@@ -322,30 +372,34 @@ def run_campaign(
         client = Client(cluster)
     else:
         client = Client(scheduler, timeout=10)
-    try:
-        client.run(_warm_up)  # every worker imports the flight now: start-up, not runs/s
+    try:  # every worker imports the flight now: start-up, not runs/s
+        reasons = [r for r in client.run(_warm_up, batched).values() if r is not None]
     except BaseException:
         client.close()
         if cluster is not None:
             cluster.close()
         raise
     startup = time.perf_counter() - t0
+    fallback = reasons[0] if batched and reasons else None
+    batched = batched and fallback is None
     schema = _schema(spec, meta)
     done, interrupted, extra, wall = 0, False, None, None
     in_flight: set = set()
     buffer: list[dict] = []
-    n_workers = 1
+    n_workers, size = 1, chunk or 1
     try:
         writer = pq.ParquetWriter(str(out_path), schema)
         try:
             n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-            size = chunk if chunk is not None else max(1, min(8, runs // (4 * n_workers) or 1))
+            # a batch of 32 holds ~100 MB of flight record (box mission); per run, chunks of 8
+            most = 32 if batched else 8
+            size = chunk if chunk is not None else max(1, min(most, runs // (4 * n_workers) or 1))
             pending = _chunks(runs, size)
             mission_f = client.scatter(mission, broadcast=True)
             window = 4 * n_workers  # chunks in flight: enough to keep every worker busy
 
             def submit(batch):
-                f = client.submit(fly_chunk, mission_f, spec, batch, options, pure=False)
+                f = client.submit(fly_chunk, mission_f, spec, batch, options, batched, pure=False)
                 in_flight.add(f)
                 return f
 
@@ -386,7 +440,9 @@ def run_campaign(
             client.close()
             if cluster is not None:
                 cluster.close()
-    return CampaignOutcome(done, runs, wall, startup, n_workers, interrupted, extra)
+    return CampaignOutcome(
+        done, runs, wall, startup, n_workers, interrupted, extra, size, batched, fallback
+    )
 
 
 def read_results(path: str | Path):
@@ -460,6 +516,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="existing cluster")
     p.add_argument("--workers", type=_positive_int, default=None, help="local workers (cores)")
     p.add_argument("--chunk", type=_positive_int, default=None, help="runs per task")
+    p.add_argument(
+        "--per-run",
+        action="store_true",
+        help="fly each run on its own, as fly does (default: each task flies its chunk as one "
+        "batch, the same flights bit for bit, with numba-compiled plant and cascade)",
+    )
     p.add_argument("--control-hz", type=_positive, default=250.0, help="control rate (250)")
     p.add_argument("--physics-hz", type=_positive, default=1000.0, help="physics rate (1000)")
     p.add_argument("--timeout", type=_positive, default=None, help="simulated-time limit per run")
@@ -546,6 +608,7 @@ def main(argv: list[str] | None = None) -> int:
             then=(lambda client, mf: check_certificate(client, mf, spec, out, options))
             if args.certificate
             else None,
+            batched=not args.per_run,
         )
     except OSError as exc:  # the scheduler cannot be reached
         print(f"uautopilot campaign: {args.scheduler}: {exc}", file=sys.stderr)
@@ -569,6 +632,9 @@ def main(argv: list[str] | None = None) -> int:
         "startup_s": outcome.startup_s,
         "runs_per_s": rate,
         "workers": outcome.workers,
+        "chunk": outcome.chunk,
+        "batched": outcome.batched,
+        "batch_fallback": outcome.fallback,
         "spec": spec.as_dict(),
         **report.as_dict(),
     }
@@ -586,6 +652,7 @@ def main(argv: list[str] | None = None) -> int:
             f"({outcome.startup_s:.1f} s to start the cluster; {rate:.2f} runs/s on "
             f"{outcome.workers} workers) -> {out}"
         )
+        print(_flown_how(outcome))
         print(format_report(report))
         if outcome.then is not None:
             c = outcome.then
@@ -606,6 +673,17 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 130
     return 0
+
+
+def _flown_how(outcome: CampaignOutcome) -> str:
+    if outcome.batched:
+        return (
+            f"flown in batches of up to {outcome.chunk} runs per task (sim.batch: numba-compiled "
+            "plant and cascade, each run's own navigator)"
+        )
+    if outcome.fallback is not None:
+        return f"flown run by run, {outcome.chunk} per task: not batched: {outcome.fallback}"
+    return f"flown run by run (--per-run), {outcome.chunk} per task"
 
 
 def write_plots(
