@@ -409,6 +409,8 @@ def fly_batch(
                     takeoff[i] = t
         for i in failed:
             active.remove(i)
+        if not active:
+            break
         rows = np.array(active, dtype=int)
         u = np.zeros((len(rows), 4))
         flags = np.zeros((len(rows), 4), dtype=bool)
@@ -441,7 +443,7 @@ def fly_batch(
             rec.grow()
         rec.states[k, rows] = x_new
         rec.commands[k, rows] = u
-        flying_mask = np.array([i in outputs and was_flying[i] for i in rows])
+        flying_mask = np.array([was_flying[i] for i in rows], dtype=bool)
         rec.saturated[k, rows] = flags[:, 0] & flying_mask
         done = []
         for j, i in enumerate(rows.tolist()):

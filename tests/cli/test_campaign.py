@@ -110,6 +110,7 @@ def test_embedded_cluster_of_two_workers_streams_every_run_to_parquet(
     table = pq.read_table(out).sort_by("run").to_pylist()
     assert [r["run"] for r in table] == [0, 1, 2, 3]
     assert summary["runs_done"] == 4 and summary["workers"] == 2
+    assert summary["batched"] and summary["batch_fallback"] is None  # the default path
     assert summary["completed"] == sum(r["completed"] for r in table)
     report = tmp_path / "c"
     assert json.loads((report / "summary.json").read_text())["runs"] == 4
