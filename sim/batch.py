@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
@@ -72,21 +71,24 @@ def default_compiled() -> bool:
     return _compiled.AVAILABLE
 
 
-@dataclass
-class _Streams:
-    """One vehicle's generator drawn ``width`` normals at a time, in blocks of ``_BLOCK``."""
+class _Draws:
+    """Each vehicle's generator (or None) drawn ``width`` normals per step, in blocks of
+    ``_BLOCK`` steps: ``next(rows)`` is the next draw of each of ``rows``, which all have drawn
+    equally often (the vehicles start together; a finished one draws no more)."""
 
-    rng: np.random.Generator
-    width: int
-    block: np.ndarray | None = None
-    at: int = _BLOCK
+    def __init__(self, rngs: list, width: int):
+        self.rngs = rngs
+        self.block = np.zeros((len(rngs), _BLOCK, width))
+        self.at = _BLOCK
 
-    def next(self) -> np.ndarray:
+    def next(self, rows: np.ndarray) -> np.ndarray:
         if self.at == _BLOCK:
-            self.block = self.rng.standard_normal((_BLOCK, self.width))
+            for i in rows.tolist():
+                if self.rngs[i] is not None:
+                    self.block[i] = self.rngs[i].standard_normal(self.block.shape[1:])
             self.at = 0
         self.at += 1
-        return self.block[self.at - 1]
+        return self.block[rows, self.at - 1]
 
 
 class BatchPlant:
@@ -114,19 +116,18 @@ class BatchPlant:
         std = np.zeros((n, 3))
         tau_g = np.ones(n)
         self.gusty = np.zeros(n, dtype=bool)
-        self._gust_streams: list[_Streams | None] = []
+        rngs = []
         for i, w in enumerate(winds):
-            if w is None:
-                self._gust_streams.append(None)
-                continue
-            mean[i], std[i], tau_g[i] = w.mean_ned_mps, w.gust_std_ned_mps, w.gust_time_constant_s
-            self.gusty[i] = w.has_gusts
+            if w is not None:
+                mean[i], std[i] = w.mean_ned_mps, w.gust_std_ned_mps
+                tau_g[i] = w.gust_time_constant_s
+                self.gusty[i] = w.has_gusts
             # QuadrotorSim.reset: the gust starts from one draw of (1, 3), then one per step
-            self._gust_streams.append(_Streams(np.random.default_rng(w.seed), 3))
+            rngs.append(np.random.default_rng(w.seed) if self.gusty[i] else None)
         self.mean, self.std, self.tau_gust = mean, std, tau_g
-        self.gust = np.zeros((n, 3))
-        for i in np.flatnonzero(self.gusty):
-            self.gust[i] = self._gust_streams[i].next() * std[i]
+        self._gusts = _Draws(rngs, 3)
+        self.gust = self._gusts.next(np.arange(n)) * std
+        self._gust_dt = math.nan
         self._first = True
         self._lag_h = math.nan
         if compiled:
@@ -144,11 +145,15 @@ class BatchPlant:
 
     def _bias(self, rows: np.ndarray, dt: float) -> np.ndarray:
         """(3, len(rows)) g e3 + (kd/m) wind, the gusts advanced one period first."""
-        gusty = rows[self.gusty[rows]]
-        for i in gusty:  # QuadrotorSim._advance_gust of each, in the same arithmetic
-            a = math.exp(-dt / self.tau_gust[i])
-            sig = self.std[i] * math.sqrt(1.0 - a * a)
-            self.gust[i] = a * self.gust[i] + sig * self._gust_streams[i].next()
+        if self._gust_dt != dt:  # QuadrotorSim._advance_gust's factors, by math.exp
+            self._gust_dt = dt
+            a = [math.exp(-dt / t) for t in self.tau_gust]
+            self._gust_a = np.array(a)[:, None]
+            self._gust_sig = self.std * np.array([math.sqrt(1.0 - e * e) for e in a])[:, None]
+        xi = self._gusts.next(rows)
+        if self.gusty.any():
+            g = self._gust_a[rows] * self.gust[rows] + self._gust_sig[rows] * xi
+            self.gust[rows] = np.where(self.gusty[rows, None], g, 0.0)
         w = np.where(self.gusty[rows, None], self.mean[rows] + self.gust[rows], self.mean[rows])
         kdm = self.c[rows, _CONSTANTS.index("kd_over_m")]
         g = self.c[rows, _CONSTANTS.index("gravity")]
@@ -354,15 +359,12 @@ def fly_batch(
     )
     n_steps = math.ceil(timeout / dt)
     rec = _Record(min(n_steps, 4096), n)
-    noise = [
-        None
-        if c.sensor_noise_std is None
-        else (
-            np.asarray(c.sensor_noise_std),
-            _Streams(np.random.default_rng(c.sensor_noise_seed), 12),
-        )
-        for c in configs
-    ]
+    noisy = np.array([c.sensor_noise_std is not None for c in configs])
+    noise_std = np.array([c.sensor_noise_std or (0.0,) * 12 for c in configs])
+    noise = _Draws(
+        [np.random.default_rng(c.sensor_noise_seed) if noisy[i] else None
+         for i, c in enumerate(configs)], 12,
+    )  # fmt: skip
     x = np.zeros((n, 12))
     reached: list[list[int]] = [[] for _ in range(n)]
     takeoff = np.full(n, math.nan)
@@ -379,13 +381,12 @@ def fly_batch(
             break
         t = k * dt
         flying_rows, outputs, failed = [], {}, []
-        for i in active:  # --- per vehicle: the link's state, guidance ----------------------
+        rows = np.array(active, dtype=int)
+        seen = x[rows] + noise_std[rows] * noise.next(rows)  # a noisy sensor, where asked for
+        seen = np.where(noisy[rows, None], seen, x[rows])
+        for j, i in enumerate(active):  # --- per vehicle: the link's state, guidance --------
             try:
-                if noise[i] is None:
-                    y[i] = measure(x[i])
-                else:
-                    std, stream = noise[i]
-                    y[i] = measure(x[i] + std * stream.next())
+                y[i] = measure(seen[j])  # the state as the vehicle link reports it
                 gi = guidance[i]
                 if k == 1:
                     for ok, why in (gi.can_arm(False), gi.start_mission()):
