@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_quadrotor import flying_states
 
 from sim.batch import BatchCascade, BatchPlant, fly_batch
 from sim.compiled import kernels
@@ -72,13 +73,7 @@ def vehicles(n: int, rng: np.random.Generator):
             q = dataclasses.replace(q, motor_time_constant_s=0.015)
         params.append(q)
         winds.append(WindModel((1.0, 0.5, 0.0), (0.3, 0.3, 0.15), seed=k) if k % 3 == 0 else None)
-    x = np.zeros((n, 12))
-    x[:, :3] = rng.normal(0.0, 0.5, (n, 3))
-    x[:, 2] -= 10.0
-    x[:, 3:6] = rng.normal(0.0, 0.3, (n, 3))
-    x[:, 6:9] = rng.uniform(-0.2, 0.2, (n, 3))
-    x[:, 9:12] = rng.uniform(-0.3, 0.3, (n, 3))
-    return params, winds, x
+    return params, winds, flying_states(n, rng)
 
 
 def loop(n: int, steps: int, with_cascade: bool, use_numba: bool, setup):
@@ -90,9 +85,11 @@ def loop(n: int, steps: int, with_cascade: bool, use_numba: bool, setup):
     hover = np.full((n, 4), THESIS_QUADROTOR.hover_u_per_motor_v2)
     ctl = QuadrotorCascade()
 
+    # built once (10,000 plants' constants take ~0.7 s): the timing is of the steps
+    plant = BatchPlant(params, winds, substeps=SUBSTEPS, ground_z_m=0.0, compiled=use_numba)
+    cascade = BatchCascade(ctl, n, compiled=use_numba)
+
     def fly():
-        plant = BatchPlant(params, winds, substeps=SUBSTEPS, ground_z_m=0.0, compiled=use_numba)
-        cascade = BatchCascade(ctl, n, compiled=use_numba)
         x = x0
         for _ in range(steps):
             u = cascade.step(rows, x, refs, yaw)[0] if with_cascade else hover
@@ -104,7 +101,7 @@ def loop(n: int, steps: int, with_cascade: bool, use_numba: bool, setup):
 
 def check(n: int, setup) -> None:
     a = loop(n, 3, True, True, setup)()
-    b = loop(n, 3, True, False, setup)()
+    b = loop(n, 3, True, False, setup)()  # fresh plants: the same gusts and motor states
     if not np.allclose(a, b, rtol=1e-12, atol=1e-12):
         raise SystemExit("the compiled rows differ from the numpy rows: fix sim.compiled")
 
@@ -114,7 +111,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--n", type=int, default=10_000)
     ap.add_argument("--steps", type=int, default=20, help="control periods per timing, (1)-(2)")
-    ap.add_argument("--mission-n", type=int, default=256)
+    ap.add_argument("--mission-n", type=int, default=256, help="vehicles in (3); 0: skip it")
     ap.add_argument("--mission-s", type=float, default=4.0)
     args = ap.parse_args()
     kernels()
@@ -133,6 +130,8 @@ def main() -> None:
         print(f"{label:34s} {rates[0]:12,.0f} {rates[1]:12,.0f} {rates[1] / rates[0]:6.1f}x "
               f"{target}")  # fmt: skip
 
+    if args.mission_n < 1:
+        return
     mission = load_mission(BOX)
     spec = CampaignSpec({n: parse_distribution(t, n) for n, t in DEFAULT_DISPERSIONS.items()}, 0)
     options = FlyOptions(timeout_s=args.mission_s)

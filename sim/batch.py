@@ -35,7 +35,7 @@ import numpy as np
 from mavlink_bridge.hil.messages import measure
 from mavlink_bridge.hil.quadrotor import U_MAX_V2, U_MIN_V2
 from sim import compiled as _compiled
-from sim.flight import FlightConfig, FlightResult, _nominal_duration
+from sim.flight import _FIRST_CAPACITY, FlightConfig, FlightResult, _nominal_duration, _Record
 from sim.quadrotor import _ZEROED, QuadrotorSim, _rk4
 from uautopilot.errors import InvalidInputError, UAutopilotError
 from uautopilot.mission.metrics import summarise
@@ -275,34 +275,9 @@ def _check_configs(configs: list[FlightConfig]) -> FlightConfig:
     return first
 
 
-class _Record:
-    """The per-step arrays of a batch, time-major (step, vehicle, ...), doubled when full."""
-
-    _FIELDS = (
-        ("states", (12,), float),
-        ("commands", (4,), float),
-        ("setpoints", (3,), float),
-        ("saturated", (), bool),
-        ("limits", (3,), float),
-        ("cruising", (), bool),
-        ("item_index", (), int),
-    )
-
-    def __init__(self, capacity: int, n: int):
-        self.capacity, self.n = max(int(capacity), 1), n
-        for name, shape, dtype in self._FIELDS:
-            setattr(self, name, np.zeros((self.capacity, n, *shape), dtype=dtype))
-
-    def grow(self) -> None:
-        new = 2 * self.capacity
-        for name, shape, dtype in self._FIELDS:
-            bigger = np.zeros((new, self.n, *shape), dtype=dtype)
-            bigger[: self.capacity] = getattr(self, name)
-            setattr(self, name, bigger)
-        self.capacity = new
-
-    def column(self, name: str, i: int, n: int) -> np.ndarray:
-        return np.ascontiguousarray(getattr(self, name)[:n, i])
+def _column(rec: _Record, name: str, i: int, n: int) -> np.ndarray:
+    """Vehicle i's first n steps of one of the batch record's arrays."""
+    return np.ascontiguousarray(getattr(rec, name)[:n, i])
 
 
 def _references(setpoints: list, rows: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -358,7 +333,7 @@ def fly_batch(
         else 3.0 * _nominal_duration(mission, cfg.navigator)
     )
     n_steps = math.ceil(timeout / dt)
-    rec = _Record(min(n_steps, 4096), n)
+    rec = _Record(min(n_steps, _FIRST_CAPACITY), n)
     noisy = np.array([c.sensor_noise_std is not None for c in configs])
     noise_std = np.array([c.sensor_noise_std or (0.0,) * 12 for c in configs])
     noise = _Draws(
@@ -475,7 +450,7 @@ def fly_batch(
         if results[i] is not None:
             continue
         m = int(ends[i])
-        cols = {name: rec.column(name, i, m) for name, _, _ in _Record._FIELDS}
+        cols = {name: _column(rec, name, i, m) for name, _, _ in _Record._FIELDS}
         summary = summarise(
             states=cols["states"], commands=cols["commands"], setpoints=cols["setpoints"],
             saturated=cols["saturated"], cruising=cols["cruising"],

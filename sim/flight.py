@@ -119,7 +119,8 @@ _FIRST_CAPACITY = 4096
 
 
 class _Record:
-    """The per-step arrays of an in-process flight, doubled when full."""
+    """The per-step arrays of an in-process flight, doubled when full; with ``n``, of a batch
+    of n vehicles (step, vehicle, ...; ``sim.batch``)."""
 
     _FIELDS = (
         ("states", (12,), float),
@@ -131,15 +132,16 @@ class _Record:
         ("item_index", (), int),
     )
 
-    def __init__(self, capacity: int):
+    def __init__(self, capacity: int, n: int | None = None):
         self.capacity = max(int(capacity), 1)
+        self._lead = () if n is None else (n,)
         for name, shape, dtype in self._FIELDS:
-            setattr(self, name, np.zeros((self.capacity, *shape), dtype=dtype))
+            setattr(self, name, np.zeros((self.capacity, *self._lead, *shape), dtype=dtype))
 
     def grow(self) -> None:
         new = 2 * self.capacity
         for name, shape, dtype in self._FIELDS:
-            bigger = np.zeros((new, *shape), dtype=dtype)
+            bigger = np.zeros((new, *self._lead, *shape), dtype=dtype)
             bigger[: self.capacity] = getattr(self, name)
             setattr(self, name, bigger)
         self.capacity = new

@@ -12,19 +12,12 @@ from sim import compiled
 from sim.batch import BatchCascade, BatchPlant, fly_batch
 from sim.flight import FlightConfig, fly_mission
 from sim.quadrotor import WindModel
+from tests.cli.test_campaign import SHORT_WPL  # take off to 2 m, 3 m north, land: ~8 s
 from uautopilot.errors import InvalidInputError, UAutopilotError
 from uautopilot.mission.formats import parse_wpl
 from uautopilot.vehicles.quadrotor.cascade import QuadrotorCascade
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 
-# take off to 2 m, 3 m north, land: ~8 s simulated
-SHORT_WPL = (
-    "QGC WPL 110\n"
-    "0\t1\t0\t16\t0.0\t0.0\t0.0\t0.0\t47.397742\t8.545594\t488.0\t1\n"
-    "1\t0\t3\t22\t0.0\t0.0\t0.0\tnan\t47.397742\t8.545594\t2.0\t1\n"
-    "2\t0\t3\t16\t0.0\t0.0\t0.0\tnan\t47.397769\t8.545594\t2.0\t1\n"
-    "3\t0\t3\t21\t0.0\t0.0\t0.0\tnan\t47.397769\t8.545594\t0.0\t1\n"
-)
 NOISE = (0.02,) * 3 + (0.02,) * 3 + (0.0035,) * 3 + (0.0087,) * 3
 
 
