@@ -300,8 +300,10 @@ def fly_batch(
     mission: Mission, configs: list[FlightConfig], *, compiled: bool | None = None
 ) -> list[FlightResult | UAutopilotError]:
     """Fly ``mission`` once per config (module docstring): for each, the ``FlightResult`` of
-    ``sim.flight.fly_mission(mission, config)``, or the ``UAutopilotError`` it raised.
-    compiled: numba kernels (default when numba is installed) or the numpy rows."""
+    ``sim.flight.fly_mission(mission, config)`` (its ``events`` left empty: the summary has
+    what it needs of them), or the ``UAutopilotError`` it raised. The configs must share the
+    rates, time limit, navigator and controller parameters. compiled: numba kernels (default
+    when numba is installed) or the numpy rows."""
     if not configs:
         return []
     compiled = default_compiled() if compiled is None else bool(compiled)

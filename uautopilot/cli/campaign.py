@@ -1,9 +1,12 @@
 """``uautopilot campaign``: Monte Carlo of whole missions, spread over Dask workers (issue 14).
 
 Each run is ``uautopilot fly`` of the mission with the run's dispersion
-(``uautopilot.campaign.dispersions.draw_run``): the same ``sim.flight.fly_mission``, the plant
-built as ``fly`` builds it (``flight_config``). Runs go to the workers in chunks (one task
-flies several runs, so a task's overhead is shared); finished rows are appended to the
+(``uautopilot.campaign.dispersions.draw_run``): the plant built as ``fly`` builds it
+(``flight_config``), flown by ``sim.flight.fly_mission`` (``--per-run``) or, by default, with
+the other runs of its chunk as one batch (``sim.batch.fly_batch``: the same flights bit for
+bit, numba-compiled plant and cascade; a worker without numba flies run by run and the
+output says so). Runs go to the workers in chunks (one task flies several runs, so a task's
+overhead is shared); finished rows are appended to the
 Parquet file in row groups of ``ROW_GROUP`` and dropped (nothing but the chunks in flight and
 one row group is held); the report is computed from the file at the end. Ctrl-C cancels
 what is not finished and keeps what is (the file stays valid).
