@@ -46,6 +46,7 @@ from enum import IntEnum
 from mavlink_bridge.framing import mavlink
 from mavlink_bridge.gcs.authority import AuthorityConfig
 from mavlink_bridge.gcs.mission_protocol import addressed_to, sender_of, statustext
+from mavlink_bridge.gcs.routing import Directed
 from uautopilot.errors import DesignError, InvalidInputError
 from uautopilot.mission.geofence import GeofenceAction
 from uautopilot.vehicles.quadrotor.battery import (
@@ -394,7 +395,9 @@ class ParameterTable:
         self._check(self._values)
         self._version = 0
         self._changed: set[str] = set()
-        self._stream: list[int] = []  # indices still to send for a PARAM_REQUEST_LIST
+        # (index, asker) still to send for PARAM_REQUEST_LISTs: each list goes to the
+        # ground station that asked for it (PX4 streams it on the asking link only)
+        self._stream: list[tuple[int, tuple[int, int]]] = []
 
     # -- what the runtime reads -----------------------------------------------------------
 
@@ -461,21 +464,23 @@ class ParameterTable:
         if kind not in self.HANDLES or not addressed_to(msg, self.system_id, self.component_id):
             return []
         if kind == "PARAM_REQUEST_LIST":
-            queued = set(self._stream)
-            self._stream += [i for i in range(len(self.specs)) if i not in queued]
+            asker = (msg.get_srcSystem(), msg.get_srcComponent())
+            queued = {i for i, to in self._stream if to == asker}
+            self._stream += [(i, asker) for i in range(len(self.specs)) if i not in queued]
             return []
         if kind == "PARAM_REQUEST_READ":
             return self._on_read(msg)
         return self._on_set(msg)
 
     def tick(self, now_sim: float, now_wall: float, budget: int | None = None) -> list:
-        """Stream up to ``budget`` (default values_per_tick) PARAM_VALUEs of a list request."""
+        """Stream up to ``budget`` (default values_per_tick) PARAM_VALUEs of list requests,
+        each :class:`Directed` to the ground station that asked."""
         del now_sim, now_wall
         if not self._stream:
             return []  # the common case, every control step: nothing being listed
         n = self.values_per_tick if budget is None else max(int(budget), 0)
         batch, self._stream = self._stream[:n], self._stream[n:]
-        return [self.param_value_msg(i) for i in batch]
+        return [Directed(self.param_value_msg(i), to) for i, to in batch]
 
     @property
     def streaming(self) -> bool:

@@ -18,7 +18,8 @@ from mavlink_bridge.gcs.parameters import (
     encode_param_value,
     float32,
 )
-from tests.support.wire import GCS, VEHICLE, wire
+from mavlink_bridge.gcs.routing import Directed
+from tests.support.wire import GCS, MAVSDK, VEHICLE, wire
 from uautopilot.errors import InvalidInputError
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains
 from uautopilot.vehicles.quadrotor.navigator import NavigatorParams
@@ -53,12 +54,19 @@ def read_by_name(name):
     return mavlink.MAVLink_param_request_read_message(1, 1, name.encode(), -1)
 
 
+def streamed(table, to=GCS, budget=None):
+    """One tick's PARAM_VALUEs, checked to be directed to ``to`` only, as the wire has them."""
+    items = table.tick(0.0, 0.0, budget=budget)
+    assert all(isinstance(item, Directed) and item.to == to for item in items)
+    return [wire(item.msg, VEHICLE) for item in items]
+
+
 def test_request_list_streams_every_parameter_with_count_and_index():
     table = ParameterTable(values_per_tick=7)
     assert send(table, mavlink.MAVLink_param_request_list_message(1, 1)) == []
     got, ticks = [], 0
     while table.streaming:
-        batch = [wire(m, VEHICLE) for m in table.tick(0.0, 0.0)]
+        batch = streamed(table)
         assert len(batch) <= 7
         got += batch
         ticks += 1
@@ -78,14 +86,29 @@ def test_request_list_streams_every_parameter_with_count_and_index():
 def test_second_list_request_during_a_stream_sends_each_parameter_once_more():
     table = ParameterTable(values_per_tick=5)
     send(table, mavlink.MAVLink_param_request_list_message(1, 1))
-    first = table.tick(0.0, 0.0, budget=5)
+    first = streamed(table, budget=5)
     send(table, mavlink.MAVLink_param_request_list_message(1, 1))
     rest = []
     while table.streaming:
-        rest += table.tick(0.0, 0.0)
+        rest += streamed(table)
     indices = [m.param_index for m in first + rest]
     n = len(table.specs)
     assert sorted(indices) == sorted(list(range(n)) + list(range(5)))
+
+
+def test_each_list_goes_to_the_station_that_asked_for_it():
+    # PX4 streams a parameter list on the asking link only: two stations asking get one
+    # whole list each, and a station that did not ask gets none
+    table = ParameterTable(values_per_tick=9)
+    send(table, mavlink.MAVLink_param_request_list_message(1, 1), src=GCS)
+    send(table, mavlink.MAVLink_param_request_list_message(1, 1), src=MAVSDK)
+    got: dict[tuple[int, int], list[int]] = {}
+    while table.streaming:
+        for item in table.tick(0.0, 0.0):
+            got.setdefault(item.to, []).append(wire(item.msg, VEHICLE).param_index)
+    n = len(table.specs)
+    assert set(got) == {GCS, MAVSDK}
+    assert got[GCS] == list(range(n)) and got[MAVSDK] == list(range(n))
 
 
 def test_read_by_name_and_by_index():
