@@ -31,6 +31,37 @@ def test_scalar_integrator_dlqr_matches_closed_form_dare(q, r, T):
     assert d.A_d[0, 0] == pytest.approx(1.0 - T * K_closed, rel=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_lqr_equals_python_controls_dlqr(seed):
+    # the Riccati solve is scipy's, as python-control's dlqr does it without slycot: the
+    # reference peer for the gain, on random MIMO models and weights
+    rng = np.random.default_rng(seed)
+    n, p = 3 + seed % 3, 1 + seed % 2
+    G, H = zoh(rng.normal(size=(n, n)), rng.normal(size=(n, p)), 0.05)
+    M = rng.normal(size=(n, n))
+    Q, R = M @ M.T + 0.1 * np.eye(n), np.diag(rng.uniform(0.5, 2.0, size=p))
+    d = lqr(G, H, Q, R, dt=0.05)
+    K, S, E = control.dlqr(G, H, Q, R)
+    np.testing.assert_allclose(d.K, K, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(d.S, S, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(np.sort_complex(d.poles), np.sort_complex(E), atol=1e-12)
+
+
+def test_flight_processes_do_not_import_python_control():
+    # python-control pulls in matplotlib, scipy.signal and scipy.stats (1.5-3 s at every
+    # process start); the autopilot, the simulator and fly need only the Riccati solver
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, mavlink_bridge.runtime, sim.server, sim.flight, uautopilot.cli.main;"
+        "print(sorted(m for m in ('control', 'scipy.signal', 'matplotlib') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
 def test_continuous_limit_gives_sqrt_q_over_r():
     # x' = u with cost int(Q x^2 + R u^2): K = sqrt(Q / R). Discretise finely and weight by dt.
     Qc, Rc, dt = 9.0, 0.25, 1e-4

@@ -5,8 +5,14 @@ should do next (thesis eq. (4.14)); the input is then found by inverting the pla
 equation (:mod:`uautopilot.methods.ustatespace`). This module builds that desired closed loop:
 
 - :func:`lqr` — discrete LQR on a linear(ised) model (G, H): K from the discrete algebraic
-  Riccati equation (python-control ``dlqr``), A_d = G - H K (thesis eqs. (4.11)-(4.12), (5.39)).
+  Riccati equation (scipy ``solve_discrete_are``, the computation python-control's ``dlqr``
+  makes; tests hold the two equal), A_d = G - H K (thesis eqs. (4.11)-(4.12), (5.39)).
 - :func:`place` — pole placement on (G, H) (scipy ``place_poles``), A_d = G - H K.
+
+python-control and ``scipy.signal`` are not imported here: importing them (matplotlib and
+scipy.stats come with python-control) took 1.5-3 s, paid by every ``uautopilot run``, ``sim``
+and ``fly`` process at start while the vehicle designs need only the Riccati solver;
+``scipy.signal`` is imported by :func:`place` when it is called.
 - :func:`from_gain` — a given gain K (e.g. the F-16 gain printed in thesis ch. 4 case III).
 - :func:`companion` — the desired loop specified directly by its characteristic polynomial
   A_c(q), in the controllable canonical form of thesis eq. (4.17) (cases I and II of ch. 4).
@@ -22,9 +28,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
-import scipy.signal
+import scipy.linalg
 
 from uautopilot.errors import DesignError, InvalidInputError
 from uautopilot.methods.discretise import state_input_matrices
@@ -160,8 +165,9 @@ def _weights(Q, R, n: int, p: int) -> tuple[np.ndarray, np.ndarray]:
 def lqr(G, H, Q, R, *, dt: float) -> LinearDesign:
     """Discrete LQR desired loop: minimise sum x' Q x + u' R u subject to x+ = G x + H u.
 
-    Thesis eqs. (4.11)-(4.12) and (6.15); K from python-control ``dlqr`` (the stabilising
-    solution S of the discrete algebraic Riccati equation, K = (R + H' S H)^-1 H' S G),
+    Thesis eqs. (4.11)-(4.12) and (6.15); S the stabilising solution of the discrete algebraic
+    Riccati equation (scipy ``solve_discrete_are``), K = (R + H' S H)^-1 H' S G, as
+    python-control's ``dlqr`` computes them without slycot (tests compare the two);
     A_d = G - H K, B_d = H.
 
     Parameters
@@ -189,7 +195,8 @@ def lqr(G, H, Q, R, *, dt: float) -> LinearDesign:
             reason="not_stabilisable",
         )
     try:
-        K, S, _ = control.dlqr(g, h, q, r)
+        S = scipy.linalg.solve_discrete_are(g, h, q, r)
+        K = np.linalg.solve(h.T @ S @ h + r, h.T @ S @ g)
     except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
         raise DesignError(
             f"lqr: the discrete Riccati equation has no stabilising solution ({exc}); check "
@@ -240,6 +247,8 @@ def place(G, H, poles, *, dt: float) -> LinearDesign:
             "pole placement cannot move them (use lqr if they are stable, or add an actuator)",
             reason="uncontrollable",
         )
+    import scipy.signal  # here, not at import: see the module docstring
+
     try:
         result = scipy.signal.place_poles(g, h, want)
     except (ValueError, np.linalg.LinAlgError) as exc:
