@@ -104,7 +104,9 @@ def test_a_failing_child_is_reported_at_once_with_its_message_and_status(tmp_pat
     text = str(err.value)
     assert "the autopilot process (uautopilot run) exited with status 2" in text
     assert f"uautopilot run: --tlog {missing}" in text  # its own message
-    assert elapsed < 15.0  # both start-ups (~3 s under load), far from the 30 s wait
+    # not after the 30 s HEARTBEAT wait: the start-ups took up to ~15 s on a machine loaded
+    # to 6 (two processes' imports on one CPU)
+    assert elapsed < 28.0
 
 
 @pytest.mark.parametrize(

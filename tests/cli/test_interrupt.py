@@ -229,3 +229,35 @@ def test_sitl_without_a_mission_ctrl_c_ends_both_with_one_line_and_130(tmp_path)
     assert status == 130, text
     assert not any(t in text for t in NO_TRACE), text
     assert re.search(r"uautopilot sitl: interrupted \(Ctrl-C\) after \d+ s", text.splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_sitl_fleet_ctrl_c_stops_every_vehicle_with_one_line_and_130(tmp_path):
+    out_path, err_path = tmp_path / "out", tmp_path / "err"
+    with open(out_path, "w") as out, open(err_path, "w") as err:
+        proc = _start(
+            [*UAUTOPILOT, "sitl", "--vehicles", "2", _long_hover(tmp_path)],
+            out,
+            err,
+            start_new_session=True,
+        )
+    try:
+        time.sleep(8.0)  # both vehicles' processes started and flying
+        assert proc.poll() is None, err_path.read_text()
+        os.killpg(proc.pid, signal.SIGINT)
+        t0 = time.monotonic()
+        code = proc.wait(30)
+        took = time.monotonic() - t0
+        time.sleep(0.5)
+        assert not _group_alive(proc.pid)  # no simulator or autopilot is left running
+    finally:
+        _end_group(proc.pid)
+    err = err_path.read_text()
+    assert code == 130, err
+    assert took < 15.0
+    assert err.strip().splitlines() == [
+        "uautopilot sitl: interrupted (Ctrl-C); every vehicle stopped"
+    ], err
+    assert out_path.read_text().strip().splitlines() == [
+        "uautopilot sitl: 2 vehicles, system ids 1..2, flying at once"
+    ]

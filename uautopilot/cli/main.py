@@ -254,6 +254,9 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
     from uautopilot.cli.sitl import fly_sitl, serve
     from uautopilot.errors import UAutopilotError
 
+    if len(args.missions) > 1 or (args.missions and args.vehicles > 1):
+        return _fly_fleet(args)
+    args.mission = args.missions[0] if args.missions else None
     if args.mission is None:
         n = args.vehicles
         if n == 1:
@@ -275,13 +278,6 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
             vehicle=args.vehicle,
             vehicles=n,
         )
-    if args.vehicles != 1:
-        print(
-            "uautopilot sitl: --vehicles N serves ground stations (no mission file): fly each "
-            "vehicle's mission from MAVSDK, MAVProxy or QGroundControl",
-            file=sys.stderr,
-        )
-        return 2
     from uautopilot.cli.paths import check_output
 
     try:
@@ -333,6 +329,66 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
         return _print_f16_summary(result.summary, args.json)
     _print_summary(result.summary, args.json)
     return 0 if result.summary.completed else 1
+
+
+def _fly_fleet(args: argparse.Namespace) -> int:
+    """``uautopilot sitl`` with several vehicles' missions (uautopilot.cli.sitl_fleet)."""
+    from mavlink_bridge.gcs_client import VehicleError
+    from uautopilot.cli.mission_files import load_mission
+    from uautopilot.cli.sitl_fleet import fly_fleet
+    from uautopilot.errors import UAutopilotError
+    from uautopilot.mission.offset import fleet_missions
+
+    n = args.vehicles if args.vehicles > 1 else len(args.missions)
+    for option in ("tlog", "rrd"):
+        if getattr(args, option):
+            print(
+                f"uautopilot sitl: --{option} records one vehicle's flight; fly that vehicle's "
+                "mission alone to record it",
+                file=sys.stderr,
+            )
+            return 2
+    if args.vehicle == "f16":
+        print("uautopilot sitl: several vehicles fly the quadrotor only", file=sys.stderr)
+        return 2
+    try:
+        missions = fleet_missions([load_mission(m) for m in args.missions], n)
+    except UAutopilotError as exc:
+        print(f"uautopilot sitl: {exc}", file=sys.stderr)
+        return 2
+    if not args.json:
+        print(f"uautopilot sitl: {n} vehicles, system ids 1..{n}, flying at once", flush=True)
+    try:
+        flights = fly_fleet(
+            missions,
+            speed_factor=args.speed_factor,
+            timeout_s=args.timeout,
+            log=sys.stderr if args.verbose else None,
+        )
+    except KeyboardInterrupt:
+        print("uautopilot sitl: interrupted (Ctrl-C); every vehicle stopped", file=sys.stderr)
+        return 130
+    except VehicleError as exc:  # SIGTERM (sitl.Stopped)
+        print(f"uautopilot sitl: {exc}; every vehicle stopped", file=sys.stderr)
+        return 1
+    if args.json:
+        rows = []
+        for f in flights:
+            h = f.mission.home
+            row = {"system_id": f.system_id, "home": [h.lat_deg, h.lon_deg, h.alt_amsl_m]}
+            row["error"] = f.error
+            row["summary"] = f.result.summary.as_dict() if f.result is not None else None
+            rows.append(row)
+        print(json.dumps({"vehicles": rows}))
+    else:
+        for f in flights:
+            h = f.mission.home
+            print(f"vehicle {f.system_id} (home {h.lat_deg:.7f}, {h.lon_deg:.7f}):")
+            if f.result is None:
+                print(f"  failed: {f.error}")
+            else:
+                _print_summary(f.result.summary, False)
+    return 0 if len(flights) == n and all(f.completed for f in flights) else 1
 
 
 #: Subcommands that are whole programs of their own (their options are theirs).
@@ -465,10 +521,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="simulator + autopilot as two processes over MAVLink; with MISSION, fly it",
         description="Start the simulator and the autopilot as two processes talking MAVLink. "
         "With MISSION: upload it through the mission protocol, arm, fly, land, print the "
-        "same summary as `uautopilot fly` (exit 0 only if the mission completed). Without: "
-        "wait for an external ground station on the PX4 SITL ports until Ctrl-C.",
+        "same summary as `uautopilot fly` (exit 0 only if the mission completed). Several "
+        "MISSIONs, or --vehicles N with one: fly N vehicles at once (system ids 1..N), one "
+        "mission each, or the one mission from homes 3 m apart northwards (PX4's spawn "
+        "spacing). Without: wait for an external ground station on the PX4 SITL ports until "
+        "Ctrl-C.",
     )
-    sitl.add_argument("mission", nargs="?", default=None, help="mission file (.plan, .waypoints)")
+    sitl.add_argument(
+        "missions",
+        nargs="*",
+        metavar="mission",
+        help="mission file (.plan, .waypoints); several: one per vehicle",
+    )
     sitl.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     sitl.add_argument(
         "--speed-factor",
@@ -500,8 +564,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         metavar="N",
         choices=range(1, 17),
-        help="without a mission: N vehicles on PX4's multi-vehicle ports (system ids 1..N, "
-        "simulators 4560+i, MAVSDK 14540+i, all to the ground station on 14550)",
+        help="N vehicles (system ids 1..N): without a mission on PX4's multi-vehicle ports "
+        "(simulators 4560+i, MAVSDK 14540+i, all to the ground station on 14550); with one "
+        "mission, each flies it from its own home, 3 m north of the previous one",
     )
     sitl.add_argument("--verbose", action="store_true", help="show the processes' output")
     sitl.add_argument(

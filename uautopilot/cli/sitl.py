@@ -58,7 +58,7 @@ class Stopped(VehicleError):
 
 
 @contextmanager
-def _stop_on_sigterm():
+def stop_on_sigterm():
     """Inside: the first SIGTERM raises ``Stopped`` and the first Ctrl-C (SIGINT)
     ``KeyboardInterrupt`` (so the ``finally`` that ends the two processes runs; Python's
     default for SIGTERM would end this process and leave them running); any later signal of
@@ -248,14 +248,18 @@ def fly_sitl(
     height_m: float = 3048.0,
     orbit_after_s: float = 0.5,
     one_cpu: bool = True,
+    cpu: int | None = None,
+    system_id: int = 1,
     progress=None,
 ) -> SitlResult:
     """Fly ``mission`` over MAVLink lockstep with the simulator and autopilot as processes
     (``vehicle``: "quadrotor" or "f16", see the module docstring). ``one_cpu``: run the two
     processes on one CPU when they run as fast as they can (no ``speed_factor``), see
-    ``lockstep_cpu``. ``log``: where the processes' output goes (None: kept only to name the
-    reason when one fails). ``progress(sim_time_s, items_reached)``, if given, is called as
-    the flight goes on (a few times a second).
+    ``lockstep_cpu``; ``cpu`` names that CPU instead (several flights at once spread over the
+    CPUs). ``system_id``: the vehicle's MAVLink system id. ``log``: where the processes'
+    output goes (None: kept only to name the reason when one fails).
+    ``progress(sim_time_s, items_reached)``, if given, is called as the flight goes on (a few
+    times a second).
 
     A process that exits early is reported at once as a VehicleError with its own message and
     exit status (not as a ground-station timeout)."""
@@ -289,16 +293,22 @@ def fly_sitl(
             f"--home={home}",
             f"--vehicle={spec.name}",
             f"--record={ap_rec}",
+            f"--system-id={int(system_id)}",
         ]
         if tlog_path:
             ap_args += [f"--tlog={tlog_path}"]
         if controller_rrd_path:
             ap_args += [f"--rrd={controller_rrd_path}"]
-        gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", vehicle_name="autopilot")
+        gs = GroundStation(
+            f"udpin:127.0.0.1:{gcs_port}", vehicle_name="autopilot", vehicle_id=int(system_id)
+        )
         n_items = len(mission.items)
         report = _Reporter(gs, progress)
-        with _stop_on_sigterm():
-            cpu = lockstep_cpu() if one_cpu and speed_factor is None else None
+        with stop_on_sigterm():
+            if not (one_cpu and speed_factor is None):
+                cpu = None
+            elif cpu is None:
+                cpu = lockstep_cpu()
             procs = _Processes(sim_args, ap_args, log, cpu)
             try:
                 try:
@@ -584,7 +594,7 @@ def serve(
         pairs.append((sim_args, ap_args))
     t0 = time.monotonic()
     out = log if log is not None else sys.stderr
-    with _stop_on_sigterm():
+    with stop_on_sigterm():
         started = []
         try:
             for sim_args, ap_args in pairs:
