@@ -267,7 +267,7 @@ def fly_f16_mission(
         reason=reason,
         items_reached=len(reached),
         items_total=len(mission.items),
-        waypoints_reached=len(reaches),
+        waypoints_reached=len({r.seq for r in reaches}),  # a jump's repeats count once
         waypoints_total=waypoints_total,
         sim_time_s=n * dt,
         wall_time_s=wall,

@@ -82,4 +82,6 @@ def test_the_jumps_taken_over_mavlink_are_in_the_summary():
         ),
     )
     s = fly_sitl(mission, vehicle="f16", timeout_s=240).summary
-    assert s.completed and s.jumps == ((3, 1),) and s.waypoints_reached == 5
+    # a jump flies waypoints 1 and 2 twice: each counts once, the jump is in `jumps`
+    assert s.completed and s.jumps == ((3, 1),)
+    assert s.waypoints_reached == s.waypoints_total == 3

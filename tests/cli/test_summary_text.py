@@ -112,4 +112,5 @@ def test_f16_summary_reports_the_jumps_taken(tmp_path, capsys):
     assert "  jumps taken            item 3 1x" in text.splitlines()
     code, out = _run(capsys, ["fly", "--vehicle", "f16", str(path), "--json"])
     s = json.loads(out)
-    assert s["completed"] and s["jumps"] == [[3, 1]] and s["waypoints_reached"] == 5
+    assert s["completed"] and s["jumps"] == [[3, 1]]
+    assert s["waypoints_reached"] == s["waypoints_total"] == 3  # repeats count once

@@ -442,11 +442,12 @@ def f16_summary(sim: dict, ap: dict, mission: Mission, completed: bool):
     local = {li.seq: li for li in to_local(mission).items}
     reached = [int(s) for s in ap["reached"]]
     by_usec = {int(t): k for k, t in enumerate(t_sim)}
-    dist, alt_err = [], []
+    dist, alt_err, waypoints = [], [], set()
     for seq, t_usec in zip(reached, ap["reached_usec"], strict=True):
         item = items.get(seq)
         if item is None or item.command != MavCmd.NAV_WAYPOINT:
             continue
+        waypoints.add(seq)  # a jump's repeats count once
         x = sim["states"][by_usec[int(t_usec)]]  # the state the autopilot saw at the reach
         li = local[seq]
         dist.append(math.hypot(x[S.N] - li.north_m, x[S.E] - li.east_m))
@@ -461,7 +462,7 @@ def f16_summary(sim: dict, ap: dict, mission: Mission, completed: bool):
         reason="mission complete" if completed else "timeout",
         items_reached=len(set(reached)),
         items_total=len(mission.items),
-        waypoints_reached=len(dist),
+        waypoints_reached=len(waypoints),
         waypoints_total=wp_total,
         sim_time_s=sim_time,
         wall_time_s=wall,
