@@ -83,8 +83,9 @@ def test_fly_not_on_a_terminal_prints_no_bar_and_the_same_figures():
         [*UAUTOPILOT, "fly", BOX, "--json"], capture_output=True, text=True, timeout=120, cwd=REPO
     )
     assert out.returncode == 0 and out.stderr == ""
-    # the flight is the same as before the progress observer was added
-    assert json.loads(out.stdout)["cross_track_rms_m"] == 0.005924865199421394
+    # the flight is the same as before the progress observer was added (the figure of the
+    # cascade with the disturbance estimate and the tilt at the current yaw, issue 13)
+    assert json.loads(out.stdout)["cross_track_rms_m"] == 0.0009610371071353855
 
 
 @pytest.mark.slow

@@ -8,6 +8,7 @@ import pytest
 from sim.quadrotor import QuadrotorSim
 from uautopilot.errors import InvalidInputError
 from uautopilot.vehicles.quadrotor.cascade import CascadeGains, QuadrotorCascade
+from uautopilot.vehicles.quadrotor.dynamics import thrust_axis
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR
 from uautopilot.vehicles.quadrotor.setpoints import PositionSetpointNed
 
@@ -83,6 +84,29 @@ def test_tilt_limit_holds_for_a_far_setpoint():
         tilts.append(math.acos(math.cos(att_d[0]) * math.cos(att_d[1])))
     assert max(tilts) <= math.radians(25.0) + 1e-9
     assert x[0] > 1.0 and x[1] > 0.5  # it did fly towards the setpoint
+
+
+def test_a_yaw_error_does_not_turn_the_thrust_direction():
+    """Roll and pitch are asked at the current yaw: the body z axis they give with it is
+    along the thrust the inverted rows ask for, whatever the yaw error (at the desired yaw it
+    would point 60 deg off in the horizontal)."""
+    ctrl = QuadrotorCascade()
+    x = np.zeros(12)
+    x[2], x[8] = -10.0, math.radians(60.0)
+    ctrl.step(x, PositionSetpointNed([1.0, 0.5, -10.0], yaw_rad=0.0), ctrl.gains.dt)
+    phi_d, theta_d, yaw_d = ctrl.last.attitude_desired[0]
+    assert yaw_d == 0.0
+    b3 = thrust_axis(
+        math.sin(phi_d),
+        math.cos(phi_d),
+        math.sin(theta_d),
+        math.cos(theta_d),
+        math.sin(x[8]),
+        math.cos(x[8]),
+    )
+    a = ctrl.last.thrust_accel[0]
+    np.testing.assert_allclose(b3, -a / np.linalg.norm(a), atol=1e-12)
+    assert np.hypot(a[0], a[1]) > 1.0  # a real horizontal demand, not a hover
 
 
 def test_yaw_none_holds_the_current_heading():

@@ -8,10 +8,14 @@ cascade that keeps to the U-state-space idea (thesis eqs. 4.14, 4.20-4.21) at ev
    the velocity should be at the next sample, v_d(k+1) = v_ref(k+1) + [A_d e(k)]_v.
 2. Invert the translational rows of the Euler-discretised (5.17) for the thrust vector:
    v(k+1) = lambda0 + lambda1 f with lambda0 = v + Ts (g e3 - (kd/m) v), lambda1 = Ts / m, so
-   f/m = (v_d - v)/Ts + (kd/m) v - g e3 (NED, f is the thrust force; eq. 4.21 row by row).
+   f/m = (v_d - v)/Ts + (kd/m) v - g e3 (NED, f is the thrust force; eq. 4.21 row by row),
+   with lambda0 corrected by the disturbance estimate d, the measured minus the modelled
+   acceleration, low-pass filtered (:mod:`uautopilot.vehicles.quadrotor.disturbance`; it
+   enters ``cascade_kernel`` through the reference's acceleration and jerk slots).
 3. Collective from f projected on the current thrust axis; desired roll and pitch from the
-   direction of f at the desired yaw (ZYX), and their feed-forward rates from the reference's
-   jerk (differential flatness). Where f is out of bounds (tilt beyond
+   direction of f at the current yaw (ZYX; the yaw loop turns to the desired yaw apart, so a
+   yaw error does not turn the thrust), and their feed-forward rates from the reference's
+   jerk (differential flatness) and the yaw frame's turn. Where f is out of bounds (tilt beyond
    MPC_TILTMAX_AIR, or more thrust than the rotors give) the vertical row keeps its value and
    the horizontal rows get the admissible value nearest theirs, in their direction (PX4's
    vertical-priority thrust limiting; see ``cascade_kernel``).
@@ -56,6 +60,11 @@ from uautopilot.vehicles.quadrotor.allocation import (
     TorquePriorityAllocator,
     allocate_kernel,
 )
+from uautopilot.vehicles.quadrotor.disturbance import (
+    AccelDisturbanceEstimator,
+    DisturbanceConstants,
+    feed_forward,
+)
 from uautopilot.vehicles.quadrotor.dynamics import N_STATE, PSI, thrust_axis
 from uautopilot.vehicles.quadrotor.kernel_ops import ARRAY_OPS, FLOAT_OPS, KernelOps
 from uautopilot.vehicles.quadrotor.params import THESIS_QUADROTOR, QuadrotorParams
@@ -86,6 +95,11 @@ class CascadeGains:
     axis's velocity error exceeds ``integral_velocity_band_m_s`` (a transient, not an offset).
     45 deg recovery 1 m above / below a hold point to |error| < 2 cm: 2.97 / 3.38 s without
     the two bands, 1.48 / 1.28 s with them (same limits).
+
+    Disturbance estimate (:mod:`uautopilot.vehicles.quadrotor.disturbance`): the measured
+    minus the modelled acceleration, first-order low-pass at ``disturbance_cutoff_hz`` (None:
+    no estimate, the integrator alone), each component within +/- ``disturbance_limit_m_s2``,
+    added to the inverted rows' lambda0.
     """
 
     dt: float = 0.004
@@ -102,6 +116,8 @@ class CascadeGains:
     integral_limit_m_s: float = 2.0  # per axis, |integral of position error|
     integral_error_band_m: float = 0.2  # per axis, the error integrated is clipped to this
     integral_velocity_band_m_s: float = 0.3  # no integration while |velocity error| exceeds it
+    disturbance_cutoff_hz: float | None = 8.0  # the disturbance estimate's low-pass; None: off
+    disturbance_limit_m_s2: float = 10.0  # per axis, |disturbance estimate|
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and self.dt > 0):
@@ -115,7 +131,12 @@ class CascadeGains:
                 f"CascadeGains.min_up_accel_m_s2 = {self.min_up_accel_m_s2}: must be > 0 "
                 "(the thrust direction, hence the desired attitude, is undefined at zero thrust)"
             )
-        for name in ("integral_limit_m_s", "integral_error_band_m", "integral_velocity_band_m_s"):
+        for name in (
+            "integral_limit_m_s",
+            "integral_error_band_m",
+            "integral_velocity_band_m_s",
+            "disturbance_limit_m_s2",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise InvalidInputError(f"CascadeGains.{name} = {value}: must be finite and >= 0")
@@ -159,7 +180,8 @@ class CascadeStep:
     """What the controller did this step (the U-state-space internals, for dashboards).
 
     v_desired: desired next velocity v_d(k+1) (N, 3); thrust_accel: f/m (N, 3) from the
-    inverted translational rows; attitude_desired (N, 3); rate_desired w_d(k+1) (N, 3);
+    inverted translational rows; attitude_desired (N, 3): the desired roll and pitch (at the
+    current yaw) and the desired yaw; rate_desired w_d(k+1) (N, 3);
     lambda0_rate, lambda1_rate: the rate rows w(k+1) = lambda0 + lambda1 tau (N, 3) each
     (lambda1 diagonal: Ts / I); wrench: [T, tau] requested (N, 4); allocation: before and
     after saturation; tilt_limited: the tilt or thrust limit cut the horizontal thrust.
@@ -279,18 +301,24 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
     spsi, cpsi = ops.sin(psi), ops.cos(psi)
     b3x, b3y, b3z = thrust_axis(sphi, cphi, sth, cth, spsi, cpsi)
     thrust = k.mass * mx(-(atx * b3x + aty * b3y + atz * b3z), 0.0)
-    # desired attitude: body z along -a_thr, at the desired yaw (ZYX)
+    # desired roll and pitch: body z along -a_thr at the current yaw (ZYX), so the thrust
+    # points where the rows ask while the yaw is still turning to yaw_d (at the desired yaw,
+    # a yaw error e tilts the thrust e away from its direction: min-snap path with 135 deg
+    # yaw turns, 3-D RMS 0.020 m at yaw_d, 0.015 m at the current yaw, 0.013 m with the yaw
+    # frame's turn in the rate feed-forward below; PX4's attitude control puts the tilt
+    # first in the same way, its reduced attitude)
     norm = ops.sqrt(atx * atx + aty * aty + atz * atz)  # >= min_up_accel > 0
     zdx, zdy, zdz = -atx / norm, -aty / norm, -atz / norm
-    cy, sy = ops.cos(yaw_d), ops.sin(yaw_d)
+    cy, sy = cpsi, spsi
     m1, m2 = -sy * zdx + cy * zdy, cy * zdx + sy * zdy
     phi_d = ops.asin(ops.clip(-m1, -1.0, 1.0))
     theta_d = ops.atan2(m2, zdz)
     # feed-forward Euler rates of the desired attitude from the reference's jerk (differential
     # flatness, Mellinger and Kumar, ICRA 2011, section III, their h_omega: the thrust axis
     # turns at dz/dt = -(da - (n . da) n) / |a|, n = a / |a|, with da/dt the rate of the thrust
-    # acceleration, here j_ref + (kd/m) a_ref from the inverted rows; the yaw rate's share is
-    # left out). Zero while the thrust vector is limited (its direction is the limit's).
+    # acceleration, here j_ref + (kd/m) a_ref from the inverted rows; the desired yaw rate's
+    # share is left out). Zero while the thrust vector is limited (its direction is the
+    # limit's).
     dax, day, daz = jx_ref + kdm * ax_ref, jy_ref + kdm * ay_ref, jz_ref + kdm * az_ref
     along = -(zdx * dax + zdy * day + zdz * daz)  # n . da, n = -z_d
     inv = ops.where(tilt_limited, 0.0, 1.0 / norm)
@@ -299,21 +327,24 @@ def cascade_kernel(s, ref, integral, yaw_d, k: CascadeConstants, ops: KernelOps)
         -(day + along * zdy) * inv,
         -(daz + along * zdz) * inv,
     )
-    dm1, dm2 = -sy * dzx + cy * dzy, cy * dzx + sy * dzy
+    # and the turn of the yaw frame itself at the current Euler yaw rate
+    tth = sth / cth
+    qs_rc = q * sphi + r * cphi
+    psi_rate = qs_rc / cth
+    dm1 = -sy * dzx + cy * dzy - psi_rate * m2
+    dm2 = cy * dzx + sy * dzy + psi_rate * m1
     phi_d_rate = -dm1 / ops.sqrt(mx(1.0 - m1 * m1, 1e-9))
     theta_d_rate = (zdz * dm2 - m2 * dzz) / mx(m2 * m2 + zdz * zdz, 1e-9)
 
     # 4. inner loop: desired next Euler rates (the feed-forward rate plus the design's row on
     #    [angle error, Euler rate error]), then body rates through (5.16)
-    tth = sth / cth
-    qs_rc = q * sphi + r * cphi
     ra, rr = k.row_att
     ya, yr = k.row_yaw
     eta_x = phi_d_rate + ra * wrap_angle(phi - phi_d) + rr * (p + qs_rc * tth - phi_d_rate)
     eta_y = (
         theta_d_rate + ra * wrap_angle(theta - theta_d) + rr * (q * cphi - r * sphi - theta_d_rate)
     )
-    eta_z = ya * wrap_angle(psi - yaw_d) + yr * (qs_rc / cth)
+    eta_z = ya * wrap_angle(psi - yaw_d) + yr * psi_rate
     # w = W^-1 eta_dot, with W of (5.16): its rows inverted explicitly
     p_d = eta_x - sth * eta_z
     q_d = cphi * eta_y + sphi * cth * eta_z
@@ -430,15 +461,29 @@ class QuadrotorCascade:
             allocation=self.allocator.constants,
         )
         self._lambda1_rows = np.tile(self.constants.lambda1_rate, (self.n_vehicles, 1))
+        #: the disturbance estimate (measured minus modelled acceleration), or None: off
+        self.disturbance: AccelDisturbanceEstimator | None = (
+            None
+            if g.disturbance_cutoff_hz is None
+            else AccelDisturbanceEstimator(
+                DisturbanceConstants.build(
+                    params, g.dt, g.disturbance_cutoff_hz, g.disturbance_limit_m_s2
+                )
+            )
+        )
         self._result = None  # the latest cascade_kernel result, floats or rows
         self._result_on_rows = False
         self._last: CascadeStep | None = None  # built from it when ``last`` is read
         self.reset()
 
     def reset(self) -> None:
-        """Forget the integral and the held heading (``last`` stays)."""
+        """Forget the integral, the held heading and the disturbance estimate (``last``
+        stays)."""
         self._integral = (0.0, 0.0, 0.0)  # floats after step, rows after step_batch
         self._yaw_hold = None  # float after step, (N,) after step_batch, None: not held yet
+        self._u_prev = None  # the latest command (the disturbance estimate's input)
+        if self.disturbance is not None:
+            self.disturbance.reset()
 
     @property
     def last(self) -> CascadeStep | None:
@@ -514,11 +559,19 @@ class QuadrotorCascade:
         integral = self._integral
         if type(integral[0]) is not float:  # rows of one vehicle, from step_batch
             integral = tuple(float(np.ravel(c)[0]) for c in integral)
+        if self.disturbance is not None:
+            u_prev = self._u_prev
+            if u_prev is not None and type(u_prev[0]) is not float:  # rows, from step_batch
+                u_prev = tuple(float(np.ravel(c)[0]) for c in u_prev)
+            d = self.disturbance.update_components(s, u_prev, FLOAT_OPS)
+            acc, jerk = feed_forward(ref[6:9], ref[9:12], d, self.constants.kd_over_m)
+            ref[6:12] = acc + jerk
         result = cascade_kernel(s, ref, integral, yaw_d, self.constants, FLOAT_OPS)
         thrust, tau_x, tau_y, tau_z = result[5]
         if not math.isfinite(thrust + tau_x + tau_y + tau_z):
             raise _non_finite_wrench(0)
         self._integral = result[8]
+        self._u_prev = result[6][1]
         self._result, self._result_on_rows, self._last = result, False, None
         return np.array(result[6][1])
 
@@ -557,6 +610,10 @@ class QuadrotorCascade:
         else:
             # a copy: the step record refers to it, and the caller may reuse its array
             yaw_d = self._yaw_hold = finite_array(yaw_rad, "setpoint yaw_rad", (n,)).copy()
+        if self.disturbance is not None:
+            d = self.disturbance.update_components(tuple(s), self._u_prev, ARRAY_OPS)
+            acc, jerk = feed_forward(ref[6:9], ref[9:12], d, self.constants.kd_over_m)
+            ref[6:9], ref[9:12] = acc, jerk
         with np.errstate(over="ignore", invalid="ignore"):  # a non-finite wrench is refused
             result = cascade_kernel(s, ref, self._integral, yaw_d, self.constants, ARRAY_OPS)
         thrust, tau_x, tau_y, tau_z = result[5]
@@ -564,6 +621,7 @@ class QuadrotorCascade:
         if bad.any():
             raise _non_finite_wrench(int(np.argmax(bad)))
         self._integral = result[8]
+        self._u_prev = result[6][1]
         self._result, self._result_on_rows, self._last = result, True, None
         return np.stack(result[6][1], axis=1)
 
