@@ -251,6 +251,10 @@ def default_specs(
               "Position error integrated at most (anti-windup)"),
         _spec("UAP_INT_VBAND", r, g.integral_velocity_band_m_s, 0.0, 20.0, "m/s",
               "No integration while the velocity error exceeds this (anti-windup)"),
+        _spec("UAP_DIST_FC", r, g.disturbance_cutoff_hz or 0.0, 0.0, 50.0, "Hz",
+              "Disturbance estimate (measured - modelled accel.) low-pass; 0: off"),
+        _spec("UAP_DIST_LIM", r, g.disturbance_limit_m_s2, 0.0, 30.0, "m/s^2",
+              "Limit of each axis of the disturbance estimate"),
         # link-loss failsafes (read by the runtime: offboard.py / failsafe.py)
         _spec("COM_OF_LOSS_T", r, 1.0, 0.0, 60.0, "s",
               "Offboard setpoint loss timeout: no setpoint for this long leaves OFFBOARD"),

@@ -266,3 +266,11 @@ def test_denormal_values_are_refused(name):
     assert "denormal" in text_of(out)
     assert table.value(name) == before
     table.set(name, 0.0)  # zero itself is a normal choice
+
+
+def test_a_disturbance_cutoff_of_zero_turns_the_estimate_off():
+    """UAP_DIST_FC follows PX4's filter convention: 0 disables (CascadeGains: None)."""
+    table = ParameterTable()
+    assert to_cascade_gains(table.values, CascadeGains()) == CascadeGains()
+    send(table, param_set("UAP_DIST_FC", 0.0, REAL32))
+    assert to_cascade_gains(table.values, CascadeGains()).disturbance_cutoff_hz is None

@@ -23,7 +23,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from uautopilot.errors import DesignError
+from uautopilot.errors import DesignError, InvalidInputError
 from uautopilot.mission.feasibility import DEFAULT_LIMITS, FeasibilityLimits, check_feasibility
 from uautopilot.mission.geofence import LocalFence
 from uautopilot.mission.model import HomePosition, Mission
@@ -86,6 +86,9 @@ def to_cascade_gains(values: Mapping[str, float], base: CascadeGains) -> Cascade
         integral_limit_m_s=values["UAP_INT_LIM"],
         integral_error_band_m=values["UAP_INT_BAND"],
         integral_velocity_band_m_s=values["UAP_INT_VBAND"],
+        # PX4's convention for its filter cutoffs: 0 disables
+        disturbance_cutoff_hz=values["UAP_DIST_FC"] or None,
+        disturbance_limit_m_s2=values["UAP_DIST_LIM"],
     )
 
 
@@ -209,7 +212,7 @@ class QuadrotorStack:
         if gains != self.controller.gains:
             try:
                 self.controller = QuadrotorCascade(self.params, gains)
-            except DesignError as exc:
+            except (DesignError, InvalidInputError) as exc:  # or a cutoff beyond Nyquist
                 return [f"controller not changed: {exc}"]
         return []
 
