@@ -104,29 +104,25 @@ def _axis(s, ops: KernelOps):
     )
 
 
-def disturbance_kernel(s, s_prev, u_prev, d_prev, k: DisturbanceConstants, ops: KernelOps):
+def disturbance_kernel(s, v_prev, b3_prev, u_prev, d_prev, k: DisturbanceConstants, ops):
     """One step of the estimate (module docstring) for one vehicle (floats) or N (rows).
 
-    s, s_prev: the 12 state components now and one period ago; u_prev: the 4 motor commands
-    (V^2) applied in between; d_prev: the 3 components of the previous estimate (NED,
-    m/s^2). Returns the new estimate's 3 components."""
+    s: the 12 state components now; v_prev, b3_prev: the velocity and the body z axis (NED,
+    3 components each) one period ago (the ``b3`` this kernel returned then); u_prev: the 4
+    motor commands (V^2) applied in between; d_prev: the 3 components of the previous
+    estimate (NED, m/s^2). Returns (d, b3): the new estimate and this step's body z axis."""
     ts, kdm, lim, alpha = k.ts, k.kd_over_m, k.limit, k.alpha
-    b3x, b3y, b3z = _axis(s, ops)
-    c3x, c3y, c3z = _axis(s_prev, ops)
+    b3 = _axis(s, ops)
     u1, u2, u3, u4 = u_prev
     half_thrust = 0.5 * k.thrust_gain * (u1 + u2 + u3 + u4)  # T/m over 2: the trapezoid
     out = []
-    for i, b_now, b_before, grav in (
-        (3, b3x, c3x, 0.0),
-        (4, b3y, c3y, 0.0),
-        (5, b3z, c3z, k.gravity),
-    ):
-        v, v_prev = s[i], s_prev[i]
-        modelled = grav - kdm * 0.5 * (v + v_prev) - half_thrust * (b_now + b_before)
-        raw = (v - v_prev) / ts - modelled
-        d = d_prev[i - 3]
+    for i, grav in ((0, 0.0), (1, 0.0), (2, k.gravity)):
+        v, vp = s[3 + i], v_prev[i]
+        modelled = grav - kdm * 0.5 * (v + vp) - half_thrust * (b3[i] + b3_prev[i])
+        raw = (v - vp) / ts - modelled
+        d = d_prev[i]
         out.append(ops.clip(d + alpha * (raw - d), -lim, lim))
-    return out[0], out[1], out[2]
+    return (out[0], out[1], out[2]), b3
 
 
 def feed_forward(acceleration, jerk, d, kd_over_m: float):
@@ -153,7 +149,7 @@ class AccelDisturbanceEstimator:
         self.reset()
 
     def reset(self) -> None:
-        self._s_prev = None
+        self._prev = None  # (velocity, body z axis) of the previous update
         self._d = (0.0, 0.0, 0.0)
 
     @property
@@ -163,16 +159,20 @@ class AccelDisturbanceEstimator:
 
     def update_components(self, s, u_prev, ops: KernelOps):
         """``update`` on components: s 12 (floats or rows), u_prev 4; the cascade's path."""
-        if ops is FLOAT_OPS and self._s_prev is not None and type(self._d[0]) is not float:
+        prev = self._prev
+        if ops is FLOAT_OPS and prev is not None and type(self._d[0]) is not float:
             # rows of one vehicle (from a batch step) continued on floats
-            self._s_prev = [float(np.ravel(c)[0]) for c in self._s_prev]
+            prev = tuple(tuple(float(np.ravel(c)[0]) for c in part) for part in prev)
             self._d = tuple(float(np.ravel(c)[0]) for c in self._d)
-        if self._s_prev is None or u_prev is None:  # nothing to difference yet
+        if prev is None or u_prev is None:  # nothing to difference yet
             zero = 0.0 if ops is FLOAT_OPS else np.zeros_like(s[0])
             self._d = (zero, zero, zero)
+            b3 = _axis(s, ops)
         else:
-            self._d = disturbance_kernel(s, self._s_prev, u_prev, self._d, self.constants, ops)
-        self._s_prev = s
+            self._d, b3 = disturbance_kernel(
+                s, prev[0], prev[1], u_prev, self._d, self.constants, ops
+            )
+        self._prev = ((s[3], s[4], s[5]), b3)
         return self._d
 
     def update(self, state, u_prev) -> np.ndarray:
