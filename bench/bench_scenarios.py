@@ -4,6 +4,8 @@ Controllers (each built from the nominal thesis vehicle at 250 Hz, through the s
 stack, motor gate and plant):
 
 - ``cascade``: the product's U-state-space cascade (``QuadrotorCascade``, default gains);
+- ``cascade-no-d``: the same with its disturbance estimate off (``disturbance_cutoff_hz=None``:
+  the position integral alone against unmodelled forces), to show what the estimate does;
 - ``se3+i+drag``: ``bench.strong_baselines.Se3Controller`` (Lee et al., integral, drag
   feed-forward; the cascade's gains);
 - ``indi``: ``bench.strong_baselines.IndiController`` (Tal & Karaman; the cascade's P/D gains);
@@ -76,13 +78,15 @@ RAMP_S = 2.0  # the trajectories' speed ramp
 RECOVERY_TOL_M = 0.02
 MAX_ERROR_M = 2.0
 NOISE_STD = tuple(s for s in NOISE_STD_1 for _ in range(3))
-CONTROLLERS = ("cascade", "se3+i+drag", "indi", "lqr", "px4-pid")
+CONTROLLERS = ("cascade", "cascade-no-d", "se3+i+drag", "indi", "lqr", "px4-pid")
 
 
 def controller(name: str, params: QuadrotorParams = THESIS_QUADROTOR):
     """A fresh controller by its table name, built from what it believes (``params``)."""
     if name == "cascade":
         return QuadrotorCascade(params, CascadeGains(dt=DT))
+    if name == "cascade-no-d":
+        return QuadrotorCascade(params, CascadeGains(dt=DT, disturbance_cutoff_hz=None))
     if name == "se3+i+drag":
         return Se3Controller(params, GeometricGains.from_cascade(CascadeGains(dt=DT)))
     if name == "indi":
@@ -509,18 +513,25 @@ def format_table(rows: list[Row], markdown: bool) -> str:
 
 
 def best_per_scenario(rows: list[Row]) -> list[str]:
-    """One line per scenario: the controller with the lowest 3-D RMS among those that
-    completed, and the cascade's ratio to it."""
+    """One line per scenario: the baseline (not a cascade) with the lowest 3-D RMS among those
+    that completed, the cascade's RMS and ratio to it, and the cascade's without its
+    disturbance estimate."""
     out = []
     for name in dict.fromkeys(r.scenario for r in rows):
         mine = [r for r in rows if r.scenario == name and r.completed and not math.isnan(r.rms_m)]
-        if not mine:
-            out.append(f"{name}: no controller completed")
+        bases = [r for r in mine if not r.controller.startswith("cascade")]
+        if not bases:
+            out.append(f"{name}: no baseline completed")
             continue
-        best = min(mine, key=lambda r: r.rms_m)
-        cas = next((r for r in mine if r.controller == "cascade"), None)
-        ratio = "did not complete" if cas is None else f"{cas.rms_m / best.rms_m:.2f}x the best"
-        out.append(f"{name}: best {best.controller} {best.rms_m:.3f} m; cascade {ratio}")
+        best = min(bases, key=lambda r: r.rms_m)
+        line = f"{name}: best baseline {best.controller} {best.rms_m:.3f} m"
+        for label, who in (("cascade", "cascade"), ("without the estimate", "cascade-no-d")):
+            cas = next((r for r in mine if r.controller == who), None)
+            if cas is not None:
+                line += f"; {label} {cas.rms_m:.3f} m, {cas.rms_m / best.rms_m:.2f}x"
+            elif any(r.scenario == name and r.controller == who for r in rows):
+                line += f"; {label} did not complete"
+        out.append(line)
     return out
 
 
