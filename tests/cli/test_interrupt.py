@@ -261,3 +261,25 @@ def test_sitl_fleet_ctrl_c_stops_every_vehicle_with_one_line_and_130(tmp_path):
     assert out_path.read_text().strip().splitlines() == [
         "uautopilot sitl: 2 vehicles, system ids 1..2, flying at once"
     ]
+
+
+@pytest.mark.slow
+def test_sitl_killed_outright_takes_both_children_with_it(tmp_path):
+    # SIGKILL cannot be handled: the children must learn of it from the kernel (a test's
+    # subprocess timeout killed `sitl` this way and left the simulator and autopilot flying)
+    out_path, err_path = tmp_path / "out", tmp_path / "err"
+    with open(out_path, "w") as out, open(err_path, "w") as err:
+        proc = _start(
+            [*UAUTOPILOT, "sitl", _long_hover(tmp_path)], out, err, start_new_session=True
+        )
+    try:
+        time.sleep(8.0)  # both children started and flying
+        assert proc.poll() is None, err_path.read_text()
+        proc.kill()  # the parent only, not its group
+        proc.wait(10)
+        deadline = time.monotonic() + 15.0
+        while _group_alive(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not _group_alive(proc.pid), "a child of the killed sitl is still running"
+    finally:
+        _end_group(proc.pid)

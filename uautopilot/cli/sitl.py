@@ -105,10 +105,19 @@ def _python_main(module: str, args: list[str], cpu: int | None = None) -> subpro
     # process ends both children itself (SIGTERM) after a Ctrl-C; interrupted on their own
     # they printed tracebacks. Pinned after the imports: the two start-ups (~1.5 s of CPU
     # each) still run side by side.
+    # The child also asks the kernel for a SIGTERM when this process dies (Linux's
+    # PR_SET_PDEATHSIG), and checks it was not already orphaned: a `sitl` killed with
+    # SIGKILL (a test's timeout, the OOM killer) left both children flying for good.
     pin = f"os.sched_setaffinity(0, {{{cpu}}}); " if cpu is not None else ""
+    death = (
+        "import ctypes; ctypes.CDLL(None).prctl(1, signal.SIGTERM); "  # 1: PR_SET_PDEATHSIG
+        f"os.getppid() == {os.getpid()} or sys.exit('parent gone'); "
+        if sys.platform.startswith("linux")
+        else ""
+    )
     code = (
         "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
-        f"from {module} import main; {pin}sys.exit(main(sys.argv[1:]))"
+        f"{death}from {module} import main; {pin}sys.exit(main(sys.argv[1:]))"
     )
     return subprocess.Popen(
         [sys.executable, "-c", code, *args],
