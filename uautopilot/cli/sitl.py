@@ -58,7 +58,7 @@ class Stopped(VehicleError):
 
 
 @contextmanager
-def _stop_on_sigterm():
+def stop_on_sigterm():
     """Inside: the first SIGTERM raises ``Stopped`` and the first Ctrl-C (SIGINT)
     ``KeyboardInterrupt`` (so the ``finally`` that ends the two processes runs; Python's
     default for SIGTERM would end this process and leave them running); any later signal of
@@ -105,10 +105,19 @@ def _python_main(module: str, args: list[str], cpu: int | None = None) -> subpro
     # process ends both children itself (SIGTERM) after a Ctrl-C; interrupted on their own
     # they printed tracebacks. Pinned after the imports: the two start-ups (~1.5 s of CPU
     # each) still run side by side.
+    # The child also asks the kernel for a SIGTERM when this process dies (Linux's
+    # PR_SET_PDEATHSIG), and checks it was not already orphaned: a `sitl` killed with
+    # SIGKILL (a test's timeout, the OOM killer) left both children flying for good.
     pin = f"os.sched_setaffinity(0, {{{cpu}}}); " if cpu is not None else ""
+    death = (
+        "import ctypes; ctypes.CDLL(None).prctl(1, signal.SIGTERM); "  # 1: PR_SET_PDEATHSIG
+        f"os.getppid() == {os.getpid()} or sys.exit('parent gone'); "
+        if sys.platform.startswith("linux")
+        else ""
+    )
     code = (
         "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
-        f"from {module} import main; {pin}sys.exit(main(sys.argv[1:]))"
+        f"{death}from {module} import main; {pin}sys.exit(main(sys.argv[1:]))"
     )
     return subprocess.Popen(
         [sys.executable, "-c", code, *args],
@@ -248,14 +257,18 @@ def fly_sitl(
     height_m: float = 3048.0,
     orbit_after_s: float = 0.5,
     one_cpu: bool = True,
+    cpu: int | None = None,
+    system_id: int = 1,
     progress=None,
 ) -> SitlResult:
     """Fly ``mission`` over MAVLink lockstep with the simulator and autopilot as processes
     (``vehicle``: "quadrotor" or "f16", see the module docstring). ``one_cpu``: run the two
     processes on one CPU when they run as fast as they can (no ``speed_factor``), see
-    ``lockstep_cpu``. ``log``: where the processes' output goes (None: kept only to name the
-    reason when one fails). ``progress(sim_time_s, items_reached)``, if given, is called as
-    the flight goes on (a few times a second).
+    ``lockstep_cpu``; ``cpu`` names that CPU instead (several flights at once spread over the
+    CPUs). ``system_id``: the vehicle's MAVLink system id. ``log``: where the processes'
+    output goes (None: kept only to name the reason when one fails).
+    ``progress(sim_time_s, items_reached)``, if given, is called as the flight goes on (a few
+    times a second).
 
     A process that exits early is reported at once as a VehicleError with its own message and
     exit status (not as a ground-station timeout)."""
@@ -289,16 +302,22 @@ def fly_sitl(
             f"--home={home}",
             f"--vehicle={spec.name}",
             f"--record={ap_rec}",
+            f"--system-id={int(system_id)}",
         ]
         if tlog_path:
             ap_args += [f"--tlog={tlog_path}"]
         if controller_rrd_path:
             ap_args += [f"--rrd={controller_rrd_path}"]
-        gs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", vehicle_name="autopilot")
+        gs = GroundStation(
+            f"udpin:127.0.0.1:{gcs_port}", vehicle_name="autopilot", vehicle_id=int(system_id)
+        )
         n_items = len(mission.items)
         report = _Reporter(gs, progress)
-        with _stop_on_sigterm():
-            cpu = lockstep_cpu() if one_cpu and speed_factor is None else None
+        with stop_on_sigterm():
+            if not (one_cpu and speed_factor is None):
+                cpu = None
+            elif cpu is None:
+                cpu = lockstep_cpu()
             procs = _Processes(sim_args, ap_args, log, cpu)
             try:
                 try:
@@ -432,11 +451,12 @@ def f16_summary(sim: dict, ap: dict, mission: Mission, completed: bool):
     local = {li.seq: li for li in to_local(mission).items}
     reached = [int(s) for s in ap["reached"]]
     by_usec = {int(t): k for k, t in enumerate(t_sim)}
-    dist, alt_err = [], []
+    dist, alt_err, waypoints = [], [], set()
     for seq, t_usec in zip(reached, ap["reached_usec"], strict=True):
         item = items.get(seq)
         if item is None or item.command != MavCmd.NAV_WAYPOINT:
             continue
+        waypoints.add(seq)  # a jump's repeats count once
         x = sim["states"][by_usec[int(t_usec)]]  # the state the autopilot saw at the reach
         li = local[seq]
         dist.append(math.hypot(x[S.N] - li.north_m, x[S.E] - li.east_m))
@@ -451,7 +471,7 @@ def f16_summary(sim: dict, ap: dict, mission: Mission, completed: bool):
         reason="mission complete" if completed else "timeout",
         items_reached=len(set(reached)),
         items_total=len(mission.items),
-        waypoints_reached=len(dist),
+        waypoints_reached=len(waypoints),
         waypoints_total=wp_total,
         sim_time_s=sim_time,
         wall_time_s=wall,
@@ -584,7 +604,7 @@ def serve(
         pairs.append((sim_args, ap_args))
     t0 = time.monotonic()
     out = log if log is not None else sys.stderr
-    with _stop_on_sigterm():
+    with stop_on_sigterm():
         started = []
         try:
             for sim_args, ap_args in pairs:
