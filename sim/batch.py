@@ -46,6 +46,7 @@ from uautopilot.vehicles.quadrotor.cascade import (
     _non_finite_wrench,
     cascade_kernel,
 )
+from uautopilot.vehicles.quadrotor.disturbance import disturbance_kernel, feed_forward
 from uautopilot.vehicles.quadrotor.dynamics import (
     PSI,
     VZ,
@@ -227,13 +228,41 @@ class BatchCascade:
         self.compiled = compiled
         self.integral = np.zeros((n, 3))
         self.yaw_hold = np.full(n, math.nan)  # NaN: not held yet (reset)
+        # the disturbance estimate's memory (QuadrotorCascade.disturbance), per vehicle
+        est = controller.disturbance
+        self.disturbance = None if est is None else est.constants
+        self.has_prev = np.zeros(n, dtype=bool)  # False: no previous state and command
+        self.v_prev, self.b3_prev, self.d = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+        self.u_prev = np.zeros((n, 4))
         if compiled:
-            self._rows = _compiled.kernels().cascade_rows
+            ns = _compiled.kernels()
+            self._rows, self._dist_rows = ns.cascade_rows, ns.disturbance_rows
             self._record = _compiled.as_record(self.constants)
+            if est is not None:
+                self._dist_record = _compiled.as_record(est.constants)
 
     def reset(self, i: int) -> None:
         self.integral[i] = 0.0
         self.yaw_hold[i] = math.nan
+        self.has_prev[i] = False
+        self.d[i] = 0.0
+
+    def _estimate(self, rows: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """(n, 3) the disturbance estimates (``AccelDisturbanceEstimator.update_components``
+        of each vehicle: zeros on its first step after a reset)."""
+        n = len(rows)
+        args = (self.v_prev[rows], self.b3_prev[rows], self.u_prev[rows], self.d[rows])
+        if self.compiled:
+            d, b3 = np.empty((n, 3)), np.empty((n, 3))
+            self._dist_rows(states, *args, self._dist_record, d, b3)
+        else:
+            v, b, u, dp = (tuple(a.T) for a in args)
+            d, b3 = disturbance_kernel(tuple(states.T), v, b, u, dp, self.disturbance, ARRAY_OPS)
+            d, b3 = np.stack(d, axis=1), np.stack(b3, axis=1)
+        d = np.where(self.has_prev[rows, None], d, 0.0)
+        self.d[rows], self.b3_prev[rows], self.v_prev[rows] = d, b3, states[:, 3:6]
+        self.has_prev[rows] = True
+        return d
 
     def step(self, rows: np.ndarray, states: np.ndarray, refs: np.ndarray, yaw: np.ndarray):
         """rows: vehicle indices; states (n, 12), refs (n, 12), yaw (n,) (NaN: hold). Returns
@@ -245,6 +274,12 @@ class BatchCascade:
         yaw_d = np.where(held, self.yaw_hold[rows], yaw)
         self.yaw_hold[rows] = yaw_d
         n = len(rows)
+        if self.disturbance is not None:  # the stage between the state and the kernel
+            d = self._estimate(rows, states)
+            acc, jerk = feed_forward(tuple(refs[:, 6:9].T), tuple(refs[:, 9:12].T), tuple(d.T),
+                                     self.constants.kd_over_m)  # fmt: skip
+            refs = refs.copy()
+            refs[:, 6:9], refs[:, 9:12] = np.stack(acc, axis=1), np.stack(jerk, axis=1)
         if self.compiled:
             u, integ = np.empty((n, 4)), np.empty((n, 3))
             flags, wrench = np.empty((n, 4), dtype=bool), np.empty((n, 4))
@@ -260,6 +295,7 @@ class BatchCascade:
             flags = np.stack([r[6][2], r[7], r[9][0], r[9][1]], axis=1)
             wrench = np.stack(r[5], axis=1)
         self.integral[rows] = integ
+        self.u_prev[rows] = u
         return u, flags, np.isfinite(wrench.sum(axis=1))
 
 

@@ -236,15 +236,40 @@ def plant_rows(x, u, bias, c, lag, e_half, e_full, motor, substeps, h, ground, l
         landed[i] = contact
 
 
+def disturbance_rows(states, v_prev, b3_prev, u_prev, d_prev, k, d_out, b3_out):
+    """``disturbance_kernel`` for each row: states (N, 12), v_prev, b3_prev (N, 3), u_prev
+    (N, 4), d_prev (N, 3), k the constants' record; writes d_out, b3_out (N, 3)."""
+    for i in range(states.shape[0]):
+        x = states[i]
+        s = (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11])
+        d, b3 = disturbance_kernel(  # noqa: F821
+            s,
+            (v_prev[i, 0], v_prev[i, 1], v_prev[i, 2]),
+            (b3_prev[i, 0], b3_prev[i, 1], b3_prev[i, 2]),
+            (u_prev[i, 0], u_prev[i, 1], u_prev[i, 2], u_prev[i, 3]),
+            (d_prev[i, 0], d_prev[i, 1], d_prev[i, 2]),
+            k,
+            0,
+        )
+        for j in range(3):
+            d_out[i, j] = d[j]
+            b3_out[i, j] = b3[j]
+
+
 def module_source() -> str:
     """The generated module's text (pure: from the kernels' sources)."""
     from sim import quadrotor
-    from uautopilot.vehicles.quadrotor import allocation, cascade, dynamics
+    from uautopilot.vehicles.quadrotor import allocation, cascade, disturbance, dynamics
 
     if quadrotor._ZEROED != (3, 4, 5, 6, 7, 9, 10, 11):
         raise AssertionError("sim.compiled.plant_rows zeroes other components than _ZEROED")
     parts = [_HEADER]
-    for cls in (dynamics.ModelConstants, allocation.AllocationConstants, cascade.CascadeConstants):
+    for cls in (
+        dynamics.ModelConstants,
+        allocation.AllocationConstants,
+        cascade.CascadeConstants,
+        disturbance.DisturbanceConstants,
+    ):
         parts.append(f"{cls.__name__}Record = namedtuple({cls.__name__ + 'Record'!r}, "
                      f"{_record_fields(cls)!r})\n")  # fmt: skip
     for func, rename in (
@@ -256,9 +281,11 @@ def module_source() -> str:
         (allocation._largest_share, None),
         (allocation.allocate_kernel, None),
         (cascade.cascade_kernel, None),
+        (disturbance._axis, None),
+        (disturbance.disturbance_kernel, None),
     ):
         parts.append(_kernel_source(func, rename))
-    for loop in (cascade_rows, plant_rows):
+    for loop in (cascade_rows, plant_rows, disturbance_rows):
         parts.append("@jit\n" + textwrap.dedent(inspect.getsource(loop)))
     return "\n\n".join(parts)
 
