@@ -248,8 +248,16 @@ def test_sitl_fleet_ctrl_c_stops_every_vehicle_with_one_line_and_130(tmp_path):
         t0 = time.monotonic()
         code = proc.wait(30)
         took = time.monotonic() - t0
-        time.sleep(0.5)
-        assert not _group_alive(proc.pid)  # no simulator or autopilot is left running
+        # no simulator or autopilot is left running (each vehicle's processes were ended
+        # and reaped before `sitl` exits; the kernel may take a moment to clear the group)
+        deadline = time.monotonic() + 5.0
+        while _group_alive(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        ps = subprocess.run(
+            ["ps", "-eo", "pgid=,pid=,stat=,etime=,args="], capture_output=True, text=True
+        ).stdout.splitlines()
+        left = [line for line in ps if line.split()[0] == str(proc.pid)]
+        assert not _group_alive(proc.pid), left
     finally:
         _end_group(proc.pid)
     err = err_path.read_text()
