@@ -77,13 +77,37 @@ def _wait_for(path, text: str, limit_s: float) -> None:
     raise AssertionError(f"{text!r} not seen within {limit_s} s: {path.read_text()[-2000:]}")
 
 
-@pytest.mark.slow
-def test_sitl_ctrl_c_stops_both_processes_with_one_line_and_130(tmp_path):
+def _start_sitl(tmp_path, *options) -> tuple[subprocess.Popen, object, object]:
+    """``uautopilot sitl`` flying the long hover in a session of its own (its children in
+    its process group), with (proc, stdout path, stderr path)."""
     out_path, err_path = tmp_path / "out", tmp_path / "err"
     with open(out_path, "w") as out, open(err_path, "w") as err:
         proc = _start(
-            [*UAUTOPILOT, "sitl", _long_hover(tmp_path)], out, err, start_new_session=True
+            [*UAUTOPILOT, "sitl", _long_hover(tmp_path), *options],
+            out,
+            err,
+            start_new_session=True,
         )
+    return proc, out_path, err_path
+
+
+def _left_in_group(pgid: int, limit_s: float) -> list[str]:
+    """The processes still in group ``pgid`` after waiting up to ``limit_s`` for it to clear
+    (ps lines; empty: gone)."""
+    deadline = time.monotonic() + limit_s
+    while _group_alive(pgid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    if not _group_alive(pgid):
+        return []
+    ps = subprocess.run(
+        ["ps", "-eo", "pgid=,pid=,stat=,etime=,args="], capture_output=True, text=True
+    ).stdout.splitlines()
+    return [line for line in ps if line.split()[0] == str(pgid)] or [f"group {pgid} alive"]
+
+
+@pytest.mark.slow
+def test_sitl_ctrl_c_stops_both_processes_with_one_line_and_130(tmp_path):
+    proc, out_path, err_path = _start_sitl(tmp_path)
     try:
         # the flight is under way once both children have started and flown a few seconds
         time.sleep(8.0)
@@ -107,14 +131,7 @@ def test_sitl_ctrl_c_stops_both_processes_with_one_line_and_130(tmp_path):
 
 @pytest.mark.slow
 def test_sitl_ctrl_c_verbose_children_say_nothing_of_tracebacks(tmp_path):
-    out_path, err_path = tmp_path / "out", tmp_path / "err"
-    with open(out_path, "w") as out, open(err_path, "w") as err:
-        proc = _start(
-            [*UAUTOPILOT, "sitl", _long_hover(tmp_path), "--verbose"],
-            out,
-            err,
-            start_new_session=True,
-        )
+    proc, _, err_path = _start_sitl(tmp_path, "--verbose")
     try:
         _wait_for(err_path, "autopilot connected", 60.0)
         time.sleep(2.0)
@@ -233,14 +250,7 @@ def test_sitl_without_a_mission_ctrl_c_ends_both_with_one_line_and_130(tmp_path)
 
 @pytest.mark.slow
 def test_sitl_fleet_ctrl_c_stops_every_vehicle_with_one_line_and_130(tmp_path):
-    out_path, err_path = tmp_path / "out", tmp_path / "err"
-    with open(out_path, "w") as out, open(err_path, "w") as err:
-        proc = _start(
-            [*UAUTOPILOT, "sitl", "--vehicles", "2", _long_hover(tmp_path)],
-            out,
-            err,
-            start_new_session=True,
-        )
+    proc, out_path, err_path = _start_sitl(tmp_path, "--vehicles", "2")
     try:
         time.sleep(8.0)  # both vehicles' processes started and flying
         assert proc.poll() is None, err_path.read_text()
@@ -250,14 +260,8 @@ def test_sitl_fleet_ctrl_c_stops_every_vehicle_with_one_line_and_130(tmp_path):
         took = time.monotonic() - t0
         # no simulator or autopilot is left running (each vehicle's processes were ended
         # and reaped before `sitl` exits; the kernel may take a moment to clear the group)
-        deadline = time.monotonic() + 5.0
-        while _group_alive(proc.pid) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        ps = subprocess.run(
-            ["ps", "-eo", "pgid=,pid=,stat=,etime=,args="], capture_output=True, text=True
-        ).stdout.splitlines()
-        left = [line for line in ps if line.split()[0] == str(proc.pid)]
-        assert not _group_alive(proc.pid), left
+        left = _left_in_group(proc.pid, 5.0)
+        assert not left, left
     finally:
         _end_group(proc.pid)
     err = err_path.read_text()
@@ -275,19 +279,13 @@ def test_sitl_fleet_ctrl_c_stops_every_vehicle_with_one_line_and_130(tmp_path):
 def test_sitl_killed_outright_takes_both_children_with_it(tmp_path):
     # SIGKILL cannot be handled: the children must learn of it from the kernel (a test's
     # subprocess timeout killed `sitl` this way and left the simulator and autopilot flying)
-    out_path, err_path = tmp_path / "out", tmp_path / "err"
-    with open(out_path, "w") as out, open(err_path, "w") as err:
-        proc = _start(
-            [*UAUTOPILOT, "sitl", _long_hover(tmp_path)], out, err, start_new_session=True
-        )
+    proc, _, err_path = _start_sitl(tmp_path)
     try:
         time.sleep(8.0)  # both children started and flying
         assert proc.poll() is None, err_path.read_text()
         proc.kill()  # the parent only, not its group
         proc.wait(10)
-        deadline = time.monotonic() + 15.0
-        while _group_alive(proc.pid) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not _group_alive(proc.pid), "a child of the killed sitl is still running"
+        left = _left_in_group(proc.pid, 15.0)
+        assert not left, f"a child of the killed sitl is still running: {left}"
     finally:
         _end_group(proc.pid)
